@@ -1,0 +1,77 @@
+cmake_minimum_required(VERSION 3.25)
+project(cpo VERSION 0.1.0 DESCRIPTION "Causal Policy Optimization toolchain" LANGUAGES CXX)
+
+option(CPO_BUILD_TESTS "Build GoogleTest unit/end-to-end tests and benchmarks" ON)
+option(CPO_WITH_MPI "Build MPI-parallel training (not used yet)" OFF)
+option(CPO_WERROR "Treat compiler warnings as errors (scripts/test.sh turns this on)" OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+# Every dependency is a Debian -dev package; nothing is downloaded.
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(box2d 2.4 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(ODE REQUIRED IMPORTED_TARGET ode)
+pkg_check_modules(LCM IMPORTED_TARGET lcm)
+find_program(LCM_GEN lcm-gen)
+if(LCM_FOUND AND LCM_GEN)
+  set(_cpo_lcm_default ON)
+else()
+  set(_cpo_lcm_default OFF)
+endif()
+option(CPO_WITH_LCM "Build the LCM deployment transport (default ON when liblcm and lcm-gen are found)" ${_cpo_lcm_default})
+if(CPO_WITH_LCM AND NOT (LCM_FOUND AND LCM_GEN))
+  message(FATAL_ERROR "CPO_WITH_LCM=ON but liblcm-dev (pkg-config lcm) or lcm-gen (liblcm-bin) is missing")
+endif()
+
+add_library(cpo_warnings INTERFACE)
+target_compile_options(cpo_warnings INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${CPO_WERROR}>:-Werror>)
+
+include(cmake/CpoModules.cmake)
+
+# The core library, one module per lib/ folder (lower modules first). Apps and tests link cpo::cpo.
+cpo_module(core    DEPS nlohmann_json::nlohmann_json spdlog::spdlog Eigen3::Eigen Threads::Threads)
+cpo_module(nn      DEPS cpo_core)
+cpo_module(scm     DEPS cpo_nn)
+cpo_module(rl      DEPS cpo_scm)
+cpo_module(explain DEPS cpo_rl)
+cpo_module(eval    DEPS cpo_explain)
+cpo_module(deploy  DEPS cpo_eval $<$<BOOL:${CPO_WITH_LCM}>:PkgConfig::LCM>)
+
+# Environment families register themselves by name (static registrars), so they are linked whole.
+cpo_env_family(classic      DEPS cpo_rl)
+cpo_env_family(driving      DEPS cpo_rl box2d::box2d)
+cpo_env_family(manipulation DEPS cpo_rl PkgConfig::ODE)
+cpo_env_family(navigation   DEPS cpo_rl box2d::box2d)
+
+add_library(cpo_all INTERFACE)
+target_link_libraries(cpo_all INTERFACE cpo_deploy ${CPO_ENV_LIBRARIES})
+add_library(cpo::cpo ALIAS cpo_all)
+
+# Apps: every apps/<name>/main.cpp becomes the executable <name>.
+file(GLOB _cpo_app_dirs LIST_DIRECTORIES true CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/*)
+foreach(dir IN LISTS _cpo_app_dirs)
+  if(EXISTS ${dir}/main.cpp)
+    get_filename_component(app ${dir} NAME)
+    file(GLOB _app_sources CONFIGURE_DEPENDS ${dir}/*.cpp)
+    add_executable(${app} ${_app_sources})
+    target_link_libraries(${app} PRIVATE cpo::cpo CLI11::CLI11 cpo_warnings)
+    set_target_properties(${app} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+    list(APPEND CPO_APPS ${app})
+  endif()
+endforeach()
+
+if(CPO_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,33 @@
+# cpo_module(NAME DEPS ...): lib/NAME/*.cpp -> static library cpo_NAME (include root lib/).
+# A module without sources yet is an INTERFACE library, so the layering still holds.
+function(cpo_module name)
+  cmake_parse_arguments(ARG "" "" "DEPS" ${ARGN})
+  file(GLOB_RECURSE sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/lib/${name}/*.cpp)
+  set(target cpo_${name})
+  if(sources)
+    add_library(${target} STATIC ${sources})
+    target_include_directories(${target} PUBLIC ${PROJECT_SOURCE_DIR}/lib)
+    target_link_libraries(${target} PUBLIC ${ARG_DEPS} PRIVATE cpo_warnings)
+    target_compile_options(${target} PRIVATE $<$<CONFIG:Release>:-O3>)
+  else()
+    add_library(${target} INTERFACE)
+    target_include_directories(${target} INTERFACE ${PROJECT_SOURCE_DIR}/lib)
+    target_link_libraries(${target} INTERFACE ${ARG_DEPS})
+  endif()
+endfunction()
+
+# cpo_env_family(NAME DEPS ...): envs/NAME/*.cpp -> cpo_env_NAME, linked whole-archive into cpo::cpo
+# so that each environment's static registrar runs.
+function(cpo_env_family name)
+  cmake_parse_arguments(ARG "" "" "DEPS" ${ARGN})
+  file(GLOB_RECURSE sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/envs/${name}/*.cpp)
+  if(NOT sources)
+    return()
+  endif()
+  set(target cpo_env_${name})
+  add_library(${target} STATIC ${sources})
+  target_include_directories(${target} PUBLIC ${PROJECT_SOURCE_DIR}/lib ${PROJECT_SOURCE_DIR})
+  target_link_libraries(${target} PUBLIC ${ARG_DEPS} PRIVATE cpo_warnings)
+  target_compile_options(${target} PRIVATE $<$<CONFIG:Release>:-O3>)
+  set(CPO_ENV_LIBRARIES ${CPO_ENV_LIBRARIES} "$<LINK_LIBRARY:WHOLE_ARCHIVE,${target}>" PARENT_SCOPE)
+endfunction()

@@ -1,0 +1,101 @@
+#pragma once
+/// The environment interface every tier implements (DESIGN.md §3): Gymnasium's reset/step with
+/// Safety-Gymnasium's cost, specs declared once, the SCM view of the state, named conditions.
+#include <Eigen/Core>
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace cpo::rl {
+
+/// One scalar feature of an observation or action: name, bounds, and the SCM variable it
+/// measures ("" when it measures none, e.g. calibration envs).
+struct Feature {
+  std::string name;
+  double low = -std::numeric_limits<double>::infinity();
+  double high = std::numeric_limits<double>::infinity();
+  std::string scm_variable;
+};
+
+enum class ActionKind { discrete, continuous };
+
+/// Declared once per env; used for validation, buffers, checkpoint headers and docs.
+struct EnvSpec {
+  std::string name;
+  std::vector<Feature> observation;  ///< flat observation vector, one Feature per entry
+  ActionKind action_kind = ActionKind::continuous;
+  /// continuous: one Feature per action dimension (bounds = the env's clip range);
+  /// discrete: one Feature naming the action variable, with `action_count` choices.
+  std::vector<Feature> action;
+  int action_count = 0;              ///< number of discrete actions (discrete only)
+  int max_episode_steps = 0;         ///< truncation limit
+  std::vector<std::string> conditions;  ///< named parameter sets; the first is the default
+  std::string default_condition() const { return conditions.empty() ? "" : conditions.front(); }
+  int observation_size() const { return static_cast<int>(observation.size()); }
+  /// Size of the action vector passed to step(): dims (continuous) or 1 (discrete index).
+  int action_size() const {
+    return action_kind == ActionKind::discrete ? 1 : static_cast<int>(action.size());
+  }
+};
+
+/// What step() returns. `info` carries env-specific scalars (e.g. "success").
+struct Step {
+  Eigen::VectorXd obs;
+  double reward = 0.0;
+  double cost = 0.0;
+  bool terminated = false;  ///< a terminal state of the MDP (no bootstrap)
+  bool truncated = false;   ///< time limit or other cut (bootstrap from obs)
+  bool success = false;     ///< task success, meaningful when the episode ends
+};
+
+class Env {
+ public:
+  virtual ~Env() = default;
+
+  virtual const EnvSpec& spec() const = 0;
+  /// Starts an episode; deterministic in `seed` (and the condition). Returns the first obs.
+  virtual Eigen::VectorXd reset(std::uint64_t seed) = 0;
+  /// Advances one step. Continuous: `action` has spec().action_size() entries and is clipped
+  /// by the env to its bounds; discrete: action(0) is the index.
+  virtual Step step(const Eigen::VectorXd& action) = 0;
+
+  /// Selects a named condition (takes effect at the next reset). Throws InputError for an
+  /// unknown name, listing the known ones.
+  virtual void set_condition(const std::string& condition) = 0;
+  virtual const std::string& condition() const = 0;
+
+  /// The ground-truth SCM (DESIGN.md §3 spec format) for the current condition, or nullopt
+  /// for envs without one (calibration envs).
+  virtual std::optional<nlohmann::json> ground_truth_scm() const { return std::nullopt; }
+  /// Current value of every SCM variable, in the order of ground_truth_scm()["variables"].
+  virtual Eigen::VectorXd scm_values() const { return {}; }
+  /// The observation that an assignment of the SCM variables (same order) would produce.
+  virtual Eigen::VectorXd observe(const Eigen::VectorXd& scm_values) const;
+  /// The env designer's reference controller for the current state (the action mechanism of
+  /// the ground-truth SCM), or nullopt when the env has none.
+  virtual std::optional<Eigen::VectorXd> reference_action() const { return std::nullopt; }
+
+  /// A hash of the full simulator state (determinism tests).
+  virtual std::uint64_t state_hash() const = 0;
+  /// An independent copy in the same state.
+  virtual std::unique_ptr<Env> clone() const = 0;
+};
+
+/// Builds an env from its JSON options (the config's /env/options object, may be empty).
+using EnvFactory = std::function<std::unique_ptr<Env>(const nlohmann::json& options)>;
+
+/// Registers a factory under `name`; envs call this from a static registrar in their family.
+bool register_env(const std::string& name, EnvFactory factory, std::string description);
+/// Creates a registered env; throws InputError(file, pointer, "one of: ...") for an unknown name.
+std::unique_ptr<Env> make_env(const std::string& name, const nlohmann::json& options = {},
+                              const std::string& file = "<command line>",
+                              const std::string& pointer = "/env/name");
+/// Registered names with their one-line descriptions, sorted by name.
+std::vector<std::pair<std::string, std::string>> registered_envs();
+
+}  // namespace cpo::rl
