@@ -40,7 +40,7 @@ target_compile_options(cpo_warnings INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:
 include(cmake/CpoModules.cmake)
 
 # The core library, one module per lib/ folder (lower modules first). Apps and tests link cpo::cpo.
-cpo_module(core    DEPS nlohmann_json::nlohmann_json spdlog::spdlog Eigen3::Eigen Threads::Threads)
+cpo_module(core    DEPS nlohmann_json::nlohmann_json spdlog::spdlog Eigen3::Eigen Threads::Threads CLI11::CLI11)
 cpo_module(nn      DEPS cpo_core)
 cpo_module(scm     DEPS cpo_nn)
 cpo_module(rl      DEPS cpo_scm)
