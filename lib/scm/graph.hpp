@@ -1,0 +1,33 @@
+#pragma once
+/// Identification on the SCM's graph: ancestors, d-separation, back-door adjustment sets.
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "scm/scm.hpp"
+
+namespace cpo::scm {
+
+/// The nodes in `nodes` and all their ancestors.
+std::set<std::string> ancestors(const Scm& scm, const std::set<std::string>& nodes);
+/// The nodes in `nodes` and all their descendants.
+std::set<std::string> descendants(const Scm& scm, const std::set<std::string>& nodes);
+
+/// Whether X and Y are d-separated given Z in the SCM's graph (all names must be variables;
+/// X, Y non-empty and disjoint from Z). Uses the moralized ancestral graph.
+bool d_separated(const Scm& scm, const std::set<std::string>& x, const std::set<std::string>& y,
+                 const std::set<std::string>& z);
+
+/// Whether Z satisfies the back-door criterion for (treatment, outcome): no descendant of the
+/// treatment, and blocks every path that enters the treatment through an arrow into it.
+bool is_backdoor_set(const Scm& scm, const std::string& treatment, const std::string& outcome,
+                     const std::set<std::string>& z);
+
+/// A minimal back-door adjustment set among the non-latent variables (no proper subset is
+/// valid), or nullopt when no such set exists (the effect is not identifiable by back-door
+/// adjustment). Deterministic: variables earlier in the spec are dropped first.
+std::optional<std::vector<std::string>> adjustment_set(const Scm& scm, const std::string& treatment,
+                                                       const std::string& outcome);
+
+}  // namespace cpo::scm
