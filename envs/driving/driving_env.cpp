@@ -1,0 +1,170 @@
+#include "envs/driving/driving_env.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+
+#include "core/error.hpp"
+
+namespace cpo::envs::driving {
+
+namespace {
+
+using nlohmann::json;
+
+rl::EnvSpec make_spec(const WorldParams& w) {
+  rl::EnvSpec spec;
+  spec.name = "driving";
+  const double range = w.lidar_max_range;
+  for (int k = 0; k < w.lidar_rays; ++k)
+    spec.observation.push_back({"lidar_" + std::to_string(k), 0.0, range, var_name(lidar_clearance)});
+  spec.observation.push_back({"ego_speed", 0.0, w.max_speed, var_name(ego_speed)});
+  spec.observation.push_back({"lane_offset", -w.curb_y, w.curb_y, var_name(lane_offset)});
+  spec.observation.push_back({"heading_error", -std::numbers::pi, std::numbers::pi, var_name(heading_error)});
+  spec.observation.push_back({"ped_rel_x", -range, range, var_name(ped_rel_x)});
+  spec.observation.push_back({"ped_rel_y", -range, range, var_name(ped_rel_y)});
+  spec.observation.push_back({"ped_vx", -3.0, 3.0, var_name(ped_vx)});
+  spec.observation.push_back({"ped_vy", -3.0, 3.0, var_name(ped_vy)});
+  spec.observation.push_back({"ped_detected", 0.0, 1.0, var_name(ped_detected)});
+  spec.observation.push_back({"crosswalk_distance", 0.0, 100.0, var_name(crosswalk_distance)});
+  spec.observation.push_back({"crosswalk_status", 0.0, 1.0, var_name(crosswalk_status)});
+  spec.observation.push_back({"visibility_reading", 0.0, range, var_name(fog_density)});
+  spec.observation.push_back({"rain_reading", -0.2, 1.2, var_name(rain_intensity)});
+  spec.action_kind = rl::ActionKind::continuous;
+  spec.action = {{"steer", -1.0, 1.0, var_name(steer)}, {"accel", -1.0, 1.0, var_name(accel)}};
+  spec.max_episode_steps = w.max_episode_steps;
+  for (const ConditionParams& c : conditions()) spec.conditions.push_back(c.name);
+  return spec;
+}
+
+}  // namespace
+
+DrivingEnv::DrivingEnv(const std::string& condition, WorldParams world)
+    : spec_(make_spec(world)), sim_(std::move(world)) {
+  register_driving_mechanisms();
+  set_condition(condition);
+  condition_ = pending_condition_;
+}
+
+void DrivingEnv::set_condition(const std::string& condition) {
+  rl::require_condition(spec_, condition);
+  pending_condition_ = condition;
+}
+
+Eigen::VectorXd DrivingEnv::reset(std::uint64_t seed) {
+  condition_ = pending_condition_;
+  sim_.reset(condition_params(condition_), seed);
+  values_ = sim_.scm_values();
+  episode_over_ = false;
+  return render(values_);
+}
+
+rl::Step DrivingEnv::step(const Eigen::VectorXd& action) {
+  if (episode_over_) throw std::logic_error("driving: step() after the episode ended; call reset()");
+  if (action.size() != 2) throw std::invalid_argument("driving: the action is [steer, accel]");
+  const SimStep outcome = sim_.step(action(0), action(1));
+  values_ = sim_.scm_values();
+  rl::Step result;
+  result.obs = render(values_);
+  result.reward = outcome.reward;
+  result.cost = outcome.collided ? 1.0 : 0.0;
+  result.terminated = outcome.collided || outcome.reached_goal;
+  result.truncated = !result.terminated && sim_.steps() >= spec_.max_episode_steps;
+  result.success = outcome.reached_goal;
+  episode_over_ = result.terminated || result.truncated;
+  return result;
+}
+
+Eigen::VectorXd DrivingEnv::render(const Values& v) const {
+  const WorldParams& w = sim_.world();
+  const ContextModel ctx;
+  const ObservationNoise& noise = sim_.noise();
+  // Rays against everything but the tracked pedestrian come from the world; an assignment that
+  // moves the ego re-casts them from the implied pose.
+  const Pose pose = sim_.ego_pose();
+  const Pose implied{pose.x, v[lane_offset] - 0.5 * w.lane_width, v[heading_error]};
+  const bool same_pose = std::abs(implied.y - pose.y) < 1e-9 && std::abs(implied.angle - std::remainder(pose.angle, 2.0 * std::numbers::pi)) < 1e-9;
+  const std::vector<double> recast = same_pose ? std::vector<double>{} : sim_.cast_rays(implied, sim_.tracked());
+  const std::vector<double>& other = same_pose ? sim_.other_hits() : recast;
+
+  Eigen::VectorXd obs(w.lidar_rays + kObsScalarCount);
+  const double lidar_sd = ctx.lidar_noise_per_track_noise * v[perception_noise_sd];
+  for (int k = 0; k < w.lidar_rays; ++k) {
+    const auto i = static_cast<std::size_t>(k);
+    double distance = std::min(other[i], v[visibility_range]);
+    if (v[ped_present] > 0.5)
+      distance = std::min(distance, ray_circle_distance(lidar_angle(w, k), v[ped_rel_x], v[ped_rel_y], w.pedestrian_radius));
+    obs(k) = noise.ray_dropout[i] < v[lidar_dropout]
+                 ? w.lidar_max_range
+                 : std::clamp(distance + lidar_sd * noise.ray_noise[i], 0.0, w.lidar_max_range);
+  }
+  const int base = w.lidar_rays;
+  obs(base + obs_ego_speed) = v[ego_speed];
+  obs(base + obs_lane_offset) = v[lane_offset];
+  obs(base + obs_heading_error) = v[heading_error];
+  const bool detected = v[ped_detected] > 0.5;
+  const double sd = v[perception_noise_sd];
+  obs(base + obs_ped_rel_x) = detected ? v[ped_rel_x] + sd * noise.track[0] : 0.0;
+  obs(base + obs_ped_rel_y) = detected ? v[ped_rel_y] + sd * noise.track[1] : 0.0;
+  obs(base + obs_ped_vx) = detected ? v[ped_vx] + sd * noise.track[2] : 0.0;
+  obs(base + obs_ped_vy) = detected ? v[ped_vy] + sd * noise.track[3] : 0.0;
+  obs(base + obs_ped_detected) = detected ? 1.0 : 0.0;
+  obs(base + obs_crosswalk_distance) = v[crosswalk_distance];
+  obs(base + obs_crosswalk_status) = v[crosswalk_status];
+  obs(base + obs_visibility_reading) = v[visibility_range] + ctx.visibility_reading_sd * noise.visibility;
+  obs(base + obs_rain_reading) = v[rain_intensity] + ctx.rain_reading_sd * noise.rain;
+  return obs;
+}
+
+std::optional<json> DrivingEnv::ground_truth_scm() const {
+  return ground_truth_scm_json(sim_.world(), condition_params(condition_));
+}
+
+Eigen::VectorXd DrivingEnv::scm_values() const {
+  return Eigen::Map<const Eigen::VectorXd>(values_.data(), kVarCount);
+}
+
+Eigen::VectorXd DrivingEnv::observe(const Eigen::VectorXd& scm_values) const {
+  if (scm_values.size() != kVarCount)
+    throw std::invalid_argument("driving: observe() takes " + std::to_string(kVarCount) + " SCM values");
+  Values v;
+  std::copy(scm_values.data(), scm_values.data() + kVarCount, v.begin());
+  return render(v);
+}
+
+std::optional<Eigen::VectorXd> DrivingEnv::reference_action() const {
+  Eigen::VectorXd action(2);
+  action << values_[steer], values_[accel];
+  return action;
+}
+
+std::uint64_t DrivingEnv::state_hash() const { return sim_.state_hash(); }
+
+std::unique_ptr<rl::Env> DrivingEnv::clone() const { return std::make_unique<DrivingEnv>(*this); }
+
+namespace {
+
+std::unique_ptr<rl::Env> make_driving(const json& options) {
+  std::string condition = "train";
+  for (const auto& [key, value] : options.items()) {
+    if (key != "condition") throw InputError("", "/" + key, "a known option (condition)");
+    if (!value.is_string()) throw InputError("", "/condition", "a condition name (string)");
+    condition = value.get<std::string>();
+  }
+  try {
+    return std::make_unique<DrivingEnv>(condition);
+  } catch (const InputError& error) {
+    throw InputError("", "/condition", error.expected());
+  }
+}
+
+[[maybe_unused]] const bool mechanisms_registered = (register_driving_mechanisms(), true);
+
+[[maybe_unused]] const bool env_registered = rl::register_env(
+    "driving", make_driving,
+    "Box2D urban crossing: two-lane road, crosswalks, parked cars, pedestrians, rain/fog; ground-truth SCM");
+
+}  // namespace
+
+}  // namespace cpo::envs::driving

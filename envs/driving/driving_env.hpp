@@ -1,0 +1,54 @@
+#pragma once
+/// The `driving` env (docs/driving.md): the Env adapter over DrivingSim. Observations are
+/// rendered from SCM values (plus the step's stored noise draws and the world's geometry), so
+/// observe(values) is the same function the simulator uses for its own observations.
+#include <memory>
+#include <string>
+
+#include "envs/driving/sim.hpp"
+#include "rl/env.hpp"
+
+namespace cpo::envs::driving {
+
+/// Observation layout: LiDAR rays first (ray 0 straight ahead, counter-clockwise), then these.
+enum ObsFeature : int {
+  obs_ego_speed, obs_lane_offset, obs_heading_error, obs_ped_rel_x, obs_ped_rel_y, obs_ped_vx,
+  obs_ped_vy, obs_ped_detected, obs_crosswalk_distance, obs_crosswalk_status, obs_visibility_reading,
+  obs_rain_reading, kObsScalarCount
+};
+
+class DrivingEnv final : public rl::Env {
+ public:
+  /// An env in `condition` (InputError for an unknown name).
+  explicit DrivingEnv(const std::string& condition = "train", WorldParams world = {});
+
+  const rl::EnvSpec& spec() const override { return spec_; }
+  Eigen::VectorXd reset(std::uint64_t seed) override;
+  rl::Step step(const Eigen::VectorXd& action) override;
+  void set_condition(const std::string& condition) override;
+  const std::string& condition() const override { return condition_; }
+  std::optional<nlohmann::json> ground_truth_scm() const override;
+  Eigen::VectorXd scm_values() const override;
+  Eigen::VectorXd observe(const Eigen::VectorXd& scm_values) const override;
+  std::optional<Eigen::VectorXd> reference_action() const override;
+  std::uint64_t state_hash() const override;
+  std::unique_ptr<rl::Env> clone() const override;
+
+  /// The physics core (tests and benchmarks read it).
+  const DrivingSim& sim() const { return sim_; }
+  DrivingSim& mutable_sim() { return sim_; }
+  /// Index of a scalar feature in the observation vector.
+  int obs_index(ObsFeature feature) const { return sim_.world().lidar_rays + feature; }
+
+ private:
+  Eigen::VectorXd render(const Values& values) const;
+
+  rl::EnvSpec spec_;
+  std::string condition_;
+  std::string pending_condition_;
+  DrivingSim sim_;
+  Values values_{};
+  bool episode_over_ = true;
+};
+
+}  // namespace cpo::envs::driving
