@@ -86,7 +86,13 @@ class Env {
   virtual std::unique_ptr<Env> clone() const = 0;
 };
 
+/// Does nothing when `spec` declares `condition`; otherwise throws InputError naming
+/// /env/condition and listing the declared conditions. Env adapters call it in set_condition.
+void require_condition(const EnvSpec& spec, const std::string& condition);
+
 /// Builds an env from its JSON options (the config's /env/options object, may be empty).
+/// A factory reports a bad option as InputError("", "/key", "what was expected"); make_env
+/// re-throws it with the config file and the full pointer (/env/options/key).
 using EnvFactory = std::function<std::unique_ptr<Env>(const nlohmann::json& options)>;
 
 /// Registers a factory under `name`; envs call this from a static registrar in their family.

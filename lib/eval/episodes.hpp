@@ -1,0 +1,103 @@
+#pragma once
+/// The episode runner and the metrics of cpo-eval (DESIGN.md §3 "Metrics", §4): returns with
+/// mean ± sd and 95% CI, success rate, collision and cost rates, and per-decision latency.
+/// Later apps (sensitivity, cfs, deploy) reuse the same agents and report.
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/json.hpp"
+#include "core/rng.hpp"
+#include "eval/statistics.hpp"
+#include "rl/env.hpp"
+#include "rl/ppo.hpp"
+
+namespace cpo::eval {
+
+/// Something that picks actions: a trained policy, the env's reference controller, random.
+class Agent {
+ public:
+  virtual ~Agent() = default;
+  /// Called before the first step of every episode (recurrent state is reset here).
+  virtual void begin_episode() {}
+  /// The action to pass to env.step() for the raw observation `obs` of `env`'s current state.
+  virtual Eigen::VectorXd act(const Eigen::VectorXd& obs, const rl::Env& env) = 0;
+};
+
+/// A trained policy: normalizes the observation with the run's frozen statistics, then takes the
+/// mode (deterministic) or a sample; continuous actions are clipped to the env's bounds.
+class PolicyAgent final : public Agent {
+ public:
+  PolicyAgent(rl::TrainedPolicy& trained, bool deterministic, std::uint64_t seed);
+  void begin_episode() override;
+  Eigen::VectorXd act(const Eigen::VectorXd& obs, const rl::Env& env) override;
+
+ private:
+  rl::TrainedPolicy& trained_;
+  bool deterministic_;
+  Rng rng_;
+  std::vector<Eigen::MatrixXd> hidden_;
+  Eigen::MatrixXd episode_start_;
+  rl::PolicyOutput output_;
+};
+
+/// Uniform random actions: a uniform index (discrete) or uniform within the bounds
+/// (continuous; [-1, 1] on an unbounded side).
+class RandomAgent final : public Agent {
+ public:
+  explicit RandomAgent(std::uint64_t seed) : rng_(seed) {}
+  Eigen::VectorXd act(const Eigen::VectorXd& obs, const rl::Env& env) override;
+
+ private:
+  Rng rng_;
+};
+
+/// The env designer's reference controller (env.reference_action()).
+class ReferenceAgent final : public Agent {
+ public:
+  /// Throws InputError("--policy", "reference", ...) when `env` has no reference controller.
+  explicit ReferenceAgent(const rl::Env& env);
+  Eigen::VectorXd act(const Eigen::VectorXd& obs, const rl::Env& env) override;
+};
+
+struct EvalOptions {
+  int episodes = 100;
+  std::uint64_t seed = 0;  ///< episode k resets with rl::episode_seed(seed, 0, k)
+  double gamma = 0.99;     ///< for the discounted return
+};
+
+/// One finished episode.
+struct EpisodeResult {
+  double episode_return = 0.0;      ///< undiscounted sum of rewards
+  double discounted_return = 0.0;   ///< Σ γ^t r_t
+  double cost = 0.0;                ///< Σ cost_t
+  int length = 0;                   ///< steps
+  bool success = false;
+  bool collision = false;           ///< some step had cost > 0
+};
+
+/// The aggregate over episodes, as written to eval.json.
+struct EvalReport {
+  std::string env;
+  std::string condition;
+  std::vector<EpisodeResult> episodes;
+  Summary returns;
+  Summary discounted_returns;
+  double success_rate = 0.0;    ///< fraction of episodes that succeeded
+  double collision_rate = 0.0;  ///< fraction of episodes with any cost > 0
+  double cost_rate = 0.0;       ///< total cost per step over all episodes (cost/step)
+  Summary latency_ms;           ///< per decision (the agent's act call), milliseconds
+  double latency_p50_ms = 0.0;
+  double latency_p99_ms = 0.0;
+};
+
+/// Runs `options.episodes` episodes of `env` (its current condition) with `agent`.
+EvalReport evaluate(rl::Env& env, Agent& agent, const EvalOptions& options);
+
+/// The eval.json document: {"env", "condition", "episodes", "return": {"mean", "sd",
+/// "ci95": [lo, hi]}, "discounted_return": {...}, "success_rate", "collision_rate", "cost_rate",
+/// "latency_ms": {"mean", "p50", "p99"}, "episode_length": {"mean"}}.
+json report_to_json(const EvalReport& report);
+
+}  // namespace cpo::eval

@@ -1,0 +1,108 @@
+#include "eval/plot.hpp"
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+#include "core/fs.hpp"
+
+extern char** environ;
+
+namespace cpo::eval {
+
+namespace {
+/// A gnuplot single-quoted string literal ('' stands for a quote inside).
+std::string quoted(const std::string& text) {
+  std::string out = "'";
+  for (char c : text) out += c == '\'' ? std::string("''") : std::string(1, c);
+  return out + "'";
+}
+}  // namespace
+
+std::filesystem::path find_gnuplot() {
+  const char* path = std::getenv("PATH");
+  if (path == nullptr) return {};
+  std::stringstream dirs(path);
+  std::string dir;
+  while (std::getline(dirs, dir, ':')) {
+    if (dir.empty()) continue;
+    const std::filesystem::path candidate = std::filesystem::path(dir) / "gnuplot";
+    if (::access(candidate.c_str(), X_OK) == 0) return candidate;
+  }
+  return {};
+}
+
+bool plot_metrics(const std::filesystem::path& metrics_csv, const std::filesystem::path& png,
+                  const std::vector<std::string>& columns, const std::string& title, std::string& error) {
+  const std::filesystem::path gnuplot = find_gnuplot();
+  if (gnuplot.empty()) {
+    error = "gnuplot is not installed (apt-get install gnuplot-nox)";
+    return false;
+  }
+  // Columns are addressed by number: gnuplot connects lines across 'missing' (nan) cells only
+  // for plain column numbers, and iterations without a finished episode log nan.
+  std::ifstream csv(metrics_csv);
+  std::string header_line;
+  std::getline(csv, header_line);
+  std::vector<std::string> header;
+  std::stringstream cells(header_line);
+  for (std::string cell; std::getline(cells, cell, ',');) header.push_back(cell);
+  std::vector<std::size_t> numbers;
+  for (const std::string& column : columns) {
+    const auto found = std::find(header.begin(), header.end(), column);
+    if (found == header.end()) {
+      error = "column " + column + " is not in " + metrics_csv.string();
+      return false;
+    }
+    numbers.push_back(static_cast<std::size_t>(found - header.begin()) + 1);
+  }
+  std::string script =
+      "set terminal pngcairo size 900,500 noenhanced\n"
+      "set output " + quoted(png.string()) + "\n"
+      "set datafile separator ','\n"
+      "set datafile columnheaders\n"
+      "set datafile missing 'nan'\n"
+      "set title " + quoted(title) + "\n"
+      "set xlabel 'env steps'\n"
+      "set grid\n"
+      "set key bottom right\n"
+      "plot";
+  for (std::size_t k = 0; k < columns.size(); ++k) {
+    script += std::string(k == 0 ? " " : ", ") + quoted(metrics_csv.string()) + " using 1:" + std::to_string(numbers[k]) +
+              " with lines linewidth 2 title " + quoted(columns[k]);
+  }
+  script += "\n";
+  const std::filesystem::path script_path = png.string() + ".gp";
+  const std::filesystem::path log_path = png.string() + ".log";
+  write_file_atomic(script_path, script);
+
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  std::string program = gnuplot.string(), argument = script_path.string();
+  char* argv[] = {program.data(), argument.data(), nullptr};
+  pid_t pid = 0;
+  const int spawned = posix_spawn(&pid, program.c_str(), &actions, nullptr, argv, environ);
+  posix_spawn_file_actions_destroy(&actions);
+  int status = 0;
+  const bool ran = spawned == 0 && waitpid(pid, &status, 0) == pid && WIFEXITED(status) && WEXITSTATUS(status) == 0;
+  if (!ran) {
+    std::ifstream log(log_path);
+    std::ostringstream text;
+    text << log.rdbuf();
+    error = "gnuplot failed: " + text.str();
+  }
+  std::error_code ignored;
+  std::filesystem::remove(script_path, ignored);
+  std::filesystem::remove(log_path, ignored);
+  return ran && std::filesystem::exists(png);
+}
+
+}  // namespace cpo::eval

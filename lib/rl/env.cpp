@@ -1,0 +1,88 @@
+#include "rl/env.hpp"
+
+#include <algorithm>
+#include <map>
+#include <mutex>
+#include <stdexcept>
+
+#include "core/error.hpp"
+
+namespace cpo::rl {
+
+namespace {
+struct RegisteredEnv {
+  EnvFactory factory;
+  std::string description;
+};
+
+// A function-local static: registrars in other translation units run during static
+// initialization, in an unspecified order, so the map must exist before the first of them.
+std::map<std::string, RegisteredEnv>& registry() {
+  static std::map<std::string, RegisteredEnv> envs;
+  return envs;
+}
+
+std::mutex& registry_mutex() {
+  static std::mutex mutex;
+  return mutex;
+}
+}  // namespace
+
+Eigen::VectorXd Env::observe(const Eigen::VectorXd& /*scm_values*/) const {
+  throw std::logic_error("env '" + spec().name + "' has no SCM: observe() is not available");
+}
+
+bool register_env(const std::string& name, EnvFactory factory, std::string description) {
+  std::lock_guard lock(registry_mutex());
+  const bool inserted =
+      registry().emplace(name, RegisteredEnv{std::move(factory), std::move(description)}).second;
+  if (!inserted) throw std::logic_error("env '" + name + "' is registered twice");
+  return inserted;
+}
+
+std::unique_ptr<Env> make_env(const std::string& name, const nlohmann::json& options,
+                              const std::string& file, const std::string& pointer) {
+  EnvFactory factory;
+  {
+    std::lock_guard lock(registry_mutex());
+    const auto found = registry().find(name);
+    if (found == registry().end()) {
+      std::string known;
+      for (const auto& [known_name, entry] : registry()) {
+        known += (known.empty() ? "" : ", ") + known_name;
+      }
+      throw InputError(file, pointer,
+                       "a registered env name (got '" + name + "'; one of: " +
+                           (known.empty() ? "none registered" : known) + ")");
+    }
+    factory = found->second.factory;
+  }
+  const std::string options_pointer = pointer.substr(0, pointer.rfind('/')) + "/options";
+  if (!options.is_null() && !options.is_object()) {
+    throw InputError(file, options_pointer, "an object of env options");
+  }
+  try {
+    return factory(options.is_null() ? nlohmann::json::object() : options);
+  } catch (const InputError& error) {
+    throw InputError(file, options_pointer + error.location(), error.expected());
+  }
+}
+
+void require_condition(const EnvSpec& spec, const std::string& condition) {
+  if (std::find(spec.conditions.begin(), spec.conditions.end(), condition) != spec.conditions.end()) {
+    return;
+  }
+  std::string known;
+  for (const auto& name : spec.conditions) known += (known.empty() ? "" : ", ") + name;
+  throw InputError("<command line>", "/env/condition",
+                   "a condition of env '" + spec.name + "' (got '" + condition + "'; one of: " + known + ")");
+}
+
+std::vector<std::pair<std::string, std::string>> registered_envs() {
+  std::lock_guard lock(registry_mutex());
+  std::vector<std::pair<std::string, std::string>> envs;
+  for (const auto& [name, entry] : registry()) envs.emplace_back(name, entry.description);
+  return envs;
+}
+
+}  // namespace cpo::rl

@@ -1,0 +1,164 @@
+#include "rl/experiment_config.hpp"
+
+#include "core/error.hpp"
+
+namespace cpo::rl {
+
+void declare_ppo_experiment(ConfigSchema& schema) {
+  const PpoConfig ppo;
+  const TrainConfig train;
+  const PolicyDef policy;
+  const EvalConfig eval;
+
+  schema.section("/env", "environment");
+  schema.string("/env/name", "", "registered env name, e.g. cartpole, pendulum (cpo-eval --help lists them)")
+      .required();
+  schema.string("/env/condition", "", "named condition of the env (empty: the env's default)");
+  schema.object("/env/options", "env-specific options, validated by the env (cartpole: sutton_barto_reward; "
+                                "pendulum: g)");
+
+  schema.section("/train", "training run");
+  schema.integer("/train/total_steps", train.total_steps, "environment steps over all envs (steps)").at_least(1);
+  schema.integer("/train/num_envs", train.num_envs, "parallel environments (1)").in(1, 4096);
+  schema.integer("/train/seed", static_cast<std::int64_t>(train.seed), "base seed of envs, init and sampling (1)")
+      .at_least(0);
+  schema.integer("/train/checkpoint_every", train.checkpoint_every,
+                 "env steps between checkpoints, 0 = only at the end (steps)")
+      .at_least(0);
+
+  schema.section("/ppo", "PPO hyper-parameters (CleanRL names)");
+  schema.number("/ppo/learning_rate", ppo.learning_rate, "Adam step size (1)").above(0).at_most(1);
+  schema.boolean("/ppo/anneal_lr", ppo.anneal_lr, "anneal the learning rate linearly to 0 over the run");
+  schema.number("/ppo/gamma", ppo.gamma, "discount factor (1)").in(0, 1);
+  schema.number("/ppo/gae_lambda", ppo.gae_lambda, "GAE lambda (1)").in(0, 1);
+  schema.integer("/ppo/num_steps", ppo.num_steps, "steps per env per rollout (steps)").in(1, 1 << 20);
+  schema.integer("/ppo/num_minibatches", ppo.num_minibatches, "minibatches per epoch (1)").in(1, 1 << 20);
+  schema.integer("/ppo/update_epochs", ppo.update_epochs, "epochs over each rollout (1)").in(1, 1000);
+  schema.boolean("/ppo/norm_adv", ppo.norm_adv, "normalize advantages per minibatch");
+  schema.number("/ppo/clip_coef", ppo.clip_coef, "surrogate clipping epsilon (1)").above(0).at_most(1);
+  schema.boolean("/ppo/clip_vloss", ppo.clip_vloss, "clip the value loss like the surrogate");
+  schema.number("/ppo/ent_coef", ppo.ent_coef, "entropy bonus coefficient (1)").at_least(0);
+  schema.number("/ppo/vf_coef", ppo.vf_coef, "value loss coefficient (1)").at_least(0);
+  schema.number("/ppo/max_grad_norm", ppo.max_grad_norm, "global gradient-norm clip (1)").above(0);
+  schema.number("/ppo/target_kl", ppo.target_kl, "stop the epochs when approx KL exceeds it, 0 = never (nats)")
+      .at_least(0);
+  schema.boolean("/ppo/norm_obs", ppo.norm_obs, "running observation normalization, clipped to ±10");
+  schema.boolean("/ppo/norm_reward", ppo.norm_reward, "scale rewards by the running std of the discounted return");
+  schema.number("/ppo/adam_eps", ppo.adam_eps, "Adam epsilon (1)").above(0);
+
+  schema.section("/policy", "policy network");
+  schema.choice("/policy/type", {"mlp", "gru"}, "mlp", "separate actor/critic MLPs, or a GRU trunk with heads");
+  schema.integer_array("/policy/hidden", {64, 64}, "hidden widths of the actor and critic MLPs (units)")
+      .length(0, 8)
+      .in(1, 4096);
+  schema.choice("/policy/activation", {"tanh", "relu"}, "tanh", "hidden-layer activation");
+  schema.integer("/policy/gru_layers", policy.gru_layers, "stacked GRU layers (gru) (1)").in(1, 8);
+  schema.integer("/policy/gru_units", policy.gru_units, "GRU hidden units per layer (gru) (units)").in(1, 4096);
+  schema.integer("/policy/seq_len", ppo.seq_len, "BPTT chunk length, divides /ppo/num_steps (gru) (steps)")
+      .in(1, 1 << 20);
+  schema.number("/policy/init_log_std", policy.init_log_std, "initial log std of Gaussian actions (log units)")
+      .in(-10, 5);
+
+  schema.section("/eval", "evaluation (cpo-eval defaults)");
+  schema.integer("/eval/episodes", eval.episodes, "episodes per evaluation (1)").in(1, 1000000);
+  schema.boolean("/eval/deterministic", eval.deterministic, "act with the mode of the policy instead of sampling");
+}
+
+const ConfigSchema& ppo_experiment_schema() {
+  static const ConfigSchema schema = [] {
+    ConfigSchema built;
+    declare_ppo_experiment(built);
+    return built;
+  }();
+  return schema;
+}
+
+ExperimentConfig parse_experiment(const json& resolved, const std::string& file) {
+  ExperimentConfig config;
+  config.resolved = resolved;
+  config.file = file;
+  config.env.name = json_at<std::string>(resolved, "/env/name", file);
+  config.env.condition = json_at<std::string>(resolved, "/env/condition", file);
+  config.env.options = json_at<json>(resolved, "/env/options", file);
+
+  config.train.total_steps = json_at<std::int64_t>(resolved, "/train/total_steps", file);
+  config.train.num_envs = json_at<int>(resolved, "/train/num_envs", file);
+  config.train.seed = json_at<std::uint64_t>(resolved, "/train/seed", file);
+  config.train.checkpoint_every = json_at<std::int64_t>(resolved, "/train/checkpoint_every", file);
+
+  PpoConfig& ppo = config.ppo;
+  ppo.learning_rate = json_at<double>(resolved, "/ppo/learning_rate", file);
+  ppo.anneal_lr = json_at<bool>(resolved, "/ppo/anneal_lr", file);
+  ppo.gamma = json_at<double>(resolved, "/ppo/gamma", file);
+  ppo.gae_lambda = json_at<double>(resolved, "/ppo/gae_lambda", file);
+  ppo.num_steps = json_at<int>(resolved, "/ppo/num_steps", file);
+  ppo.num_minibatches = json_at<int>(resolved, "/ppo/num_minibatches", file);
+  ppo.update_epochs = json_at<int>(resolved, "/ppo/update_epochs", file);
+  ppo.norm_adv = json_at<bool>(resolved, "/ppo/norm_adv", file);
+  ppo.clip_coef = json_at<double>(resolved, "/ppo/clip_coef", file);
+  ppo.clip_vloss = json_at<bool>(resolved, "/ppo/clip_vloss", file);
+  ppo.ent_coef = json_at<double>(resolved, "/ppo/ent_coef", file);
+  ppo.vf_coef = json_at<double>(resolved, "/ppo/vf_coef", file);
+  ppo.max_grad_norm = json_at<double>(resolved, "/ppo/max_grad_norm", file);
+  ppo.target_kl = json_at<double>(resolved, "/ppo/target_kl", file);
+  ppo.norm_obs = json_at<bool>(resolved, "/ppo/norm_obs", file);
+  ppo.norm_reward = json_at<bool>(resolved, "/ppo/norm_reward", file);
+  ppo.adam_eps = json_at<double>(resolved, "/ppo/adam_eps", file);
+  ppo.seq_len = json_at<int>(resolved, "/policy/seq_len", file);
+
+  PolicyDef& policy = config.policy;
+  policy.kind = json_at<std::string>(resolved, "/policy/type", file) == "gru" ? PolicyKind::gru : PolicyKind::mlp;
+  policy.hidden.clear();
+  for (const std::int64_t width : json_at<std::vector<std::int64_t>>(resolved, "/policy/hidden", file)) {
+    policy.hidden.push_back(static_cast<Eigen::Index>(width));
+  }
+  policy.activation = *nn::activation_from_name(json_at<std::string>(resolved, "/policy/activation", file));
+  policy.gru_layers = json_at<int>(resolved, "/policy/gru_layers", file);
+  policy.gru_units = json_at<Eigen::Index>(resolved, "/policy/gru_units", file);
+  policy.init_log_std = json_at<double>(resolved, "/policy/init_log_std", file);
+
+  config.eval.episodes = json_at<int>(resolved, "/eval/episodes", file);
+  config.eval.deterministic = json_at<bool>(resolved, "/eval/deterministic", file);
+
+  if (config.batch_size() > config.train.total_steps) {
+    throw InputError(file, "/train/total_steps",
+                     "at least one rollout of /train/num_envs x /ppo/num_steps = " +
+                         std::to_string(config.batch_size()) + " steps");
+  }
+  if (policy.kind == PolicyKind::gru) {
+    if (ppo.num_steps % ppo.seq_len != 0) {
+      throw InputError(file, "/policy/seq_len", "a divisor of /ppo/num_steps (" + std::to_string(ppo.num_steps) + ")");
+    }
+    const std::int64_t chunks = config.batch_size() / ppo.seq_len;
+    if (chunks % ppo.num_minibatches != 0) {
+      throw InputError(file, "/ppo/num_minibatches",
+                       "a divisor of the " + std::to_string(chunks) +
+                           " BPTT chunks per rollout (num_envs x num_steps / seq_len)");
+    }
+  } else if (config.batch_size() % ppo.num_minibatches != 0) {
+    throw InputError(file, "/ppo/num_minibatches",
+                     "a divisor of the batch size num_envs x num_steps = " + std::to_string(config.batch_size()));
+  }
+  return config;
+}
+
+}  // namespace cpo::rl
+
+namespace cpo::rl {
+
+std::unique_ptr<Env> make_experiment_env(const ExperimentConfig& config, const std::string& condition) {
+  std::unique_ptr<Env> env = make_env(config.env.name, config.env.options, config.file, "/env/name");
+  const std::string selected = !condition.empty() ? condition
+                               : !config.env.condition.empty() ? config.env.condition
+                                                               : env->spec().default_condition();
+  try {
+    env->set_condition(selected);
+  } catch (const InputError& error) {
+    // --shift names a condition on the command line; the config's own value names the file.
+    throw InputError(condition.empty() ? config.file : "--shift", condition.empty() ? "/env/condition" : "",
+                     error.expected());
+  }
+  return env;
+}
+
+}  // namespace cpo::rl

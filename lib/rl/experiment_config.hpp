@@ -1,0 +1,84 @@
+#pragma once
+/// The experiment config of cpo-train (configs/*.json): /env, /train, /ppo, /policy, /eval,
+/// declared once with the core config schema (validation, --set overrides, docs/config.md).
+/// Later methods extend it: declare_ppo_experiment(schema) then add their own section (/cpo).
+#include <cstdint>
+#include <string>
+
+#include "core/config.hpp"
+#include "rl/policy.hpp"
+
+namespace cpo::rl {
+
+struct EnvConfig {
+  std::string name;
+  std::string condition;  ///< empty: the env's default condition
+  json options = json::object();
+};
+
+struct TrainConfig {
+  std::int64_t total_steps = 100000;    ///< env steps over all envs
+  int num_envs = 4;
+  std::uint64_t seed = 1;
+  std::int64_t checkpoint_every = 0;   ///< env steps between checkpoints (0: only at the end)
+};
+
+/// PPO hyper-parameters, named as in CleanRL's ppo.py.
+struct PpoConfig {
+  double learning_rate = 2.5e-4;
+  bool anneal_lr = true;
+  double gamma = 0.99;
+  double gae_lambda = 0.95;
+  int num_steps = 128;  ///< steps per env per rollout
+  int num_minibatches = 4;
+  int update_epochs = 4;
+  bool norm_adv = true;
+  double clip_coef = 0.2;
+  bool clip_vloss = true;
+  double ent_coef = 0.01;
+  double vf_coef = 0.5;
+  double max_grad_norm = 0.5;
+  double target_kl = 0.0;  ///< 0: no early stop
+  bool norm_obs = false;
+  bool norm_reward = false;
+  double adam_eps = 1e-5;
+  int seq_len = 16;  ///< BPTT chunk length of recurrent policies (/policy/seq_len)
+};
+
+struct EvalConfig {
+  int episodes = 100;
+  bool deterministic = true;
+};
+
+struct ExperimentConfig {
+  EnvConfig env;
+  TrainConfig train;
+  PpoConfig ppo;
+  PolicyDef policy;
+  EvalConfig eval;
+  json resolved;            ///< the whole resolved document (later sections read their part)
+  std::string file = "<defaults>";  ///< where it came from, for error messages
+  /// Transitions per rollout (num_envs · num_steps).
+  std::int64_t batch_size() const { return static_cast<std::int64_t>(train.num_envs) * ppo.num_steps; }
+  /// Rollout/update iterations: total_steps / batch_size (CleanRL's num_iterations).
+  std::int64_t num_iterations() const { return train.total_steps / batch_size(); }
+};
+
+/// Declares /env, /train, /ppo, /policy and /eval in `schema`.
+void declare_ppo_experiment(ConfigSchema& schema);
+/// The schema of a PPO experiment (declare_ppo_experiment on a fresh schema, built once).
+const ConfigSchema& ppo_experiment_schema();
+
+/// The typed view of a resolved config; throws InputError(file, pointer, ...) for combinations
+/// the schema cannot express (minibatches that do not divide the batch, an unknown condition).
+ExperimentConfig parse_experiment(const json& resolved, const std::string& file);
+
+}  // namespace cpo::rl
+
+namespace cpo::rl {
+
+/// Builds the configured env and selects its condition (`condition` when not empty, else
+/// /env/condition, else the env's default). Errors name the config file and pointer.
+std::unique_ptr<Env> make_experiment_env(const ExperimentConfig& config, const std::string& condition = "");
+
+}  // namespace cpo::rl

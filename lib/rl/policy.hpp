@@ -1,0 +1,89 @@
+#pragma once
+/// The actor-critic of PPO: separate actor and critic MLPs on the observation (CleanRL), or a
+/// shared GRU trunk with actor and critic heads (recurrent PPO). Orthogonal init with gain √2
+/// on hidden layers, 0.01 on the policy head, 1 on the value head; continuous actions use a
+/// diagonal Gaussian with a state-independent log-std parameter.
+#include <Eigen/Core>
+#include <optional>
+#include <vector>
+
+#include "core/rng.hpp"
+#include "nn/distributions.hpp"
+#include "nn/layers.hpp"
+#include "rl/env.hpp"
+
+namespace cpo::rl {
+
+enum class PolicyKind { mlp, gru };
+
+struct PolicyDef {
+  PolicyKind kind = PolicyKind::mlp;
+  /// Hidden widths of each head MLP (mlp: on the observation; gru: on the GRU output, may be empty).
+  std::vector<Eigen::Index> hidden = {64, 64};
+  nn::Activation activation = nn::Activation::tanh;
+  int gru_layers = 1;
+  Eigen::Index gru_units = 64;
+  double init_log_std = 0.0;  ///< initial log σ of the Gaussian (continuous actions)
+};
+
+/// One forward pass over a batch: what acting needs.
+struct PolicyOutput {
+  Eigen::MatrixXd actions;    ///< B x action_size (continuous: unclipped sample or mean)
+  Eigen::MatrixXd log_probs;  ///< B x 1
+  Eigen::MatrixXd values;     ///< B x 1
+};
+
+/// What the PPO loss needs from the current parameters for a minibatch (tape nodes, M x 1 each).
+struct PolicyEvaluation {
+  nn::Var log_probs;
+  nn::Var entropy;
+  nn::Var values;
+};
+
+class ActorCritic {
+ public:
+  /// Networks shaped for `spec`, initialized from `rng`.
+  ActorCritic(const PolicyDef& def, const EnvSpec& spec, Rng& rng);
+
+  bool recurrent() const { return def_.kind == PolicyKind::gru; }
+  const PolicyDef& def() const { return def_; }
+  /// Sizes of the recurrent state per layer (empty for an MLP).
+  std::vector<Eigen::Index> hidden_sizes() const;
+  /// Zero recurrent state for `batch` rows (one matrix per layer; empty for an MLP).
+  std::vector<Eigen::MatrixXd> initial_hidden(Eigen::Index batch) const;
+
+  /// Acts on `obs` (B x obs, normalized). Recurrent: `hidden` is advanced in place, after zeroing
+  /// rows whose `episode_starts` entry is 1. With `rng` actions are sampled, without it the
+  /// mode (argmax / mean) is taken. No tape.
+  void act(const Eigen::MatrixXd& obs, std::vector<Eigen::MatrixXd>& hidden, const Eigen::MatrixXd& episode_starts,
+           Rng* rng, PolicyOutput& out);
+  /// V(obs) without changing `hidden` (recurrent: one step on a copy, no reset) -> B x 1.
+  Eigen::MatrixXd value(const Eigen::MatrixXd& obs, const std::vector<Eigen::MatrixXd>& hidden);
+
+  /// MLP: records log π(actions|obs), entropy and V(obs) for M samples on `tape`.
+  PolicyEvaluation evaluate(nn::Tape& tape, const Eigen::MatrixXd& obs, const Eigen::MatrixXd& actions);
+  /// GRU: B sequences of T steps (BPTT). obs[t] is B x obs, initial_hidden one B x H matrix per
+  /// layer, resets[t] the B x 1 episode-start mask; actions is T·B x action_size with row
+  /// t·B + b. The results are T·B x 1 in the same row order.
+  PolicyEvaluation evaluate_sequences(nn::Tape& tape, const std::vector<Eigen::MatrixXd>& obs,
+                                      const std::vector<Eigen::MatrixXd>& initial_hidden,
+                                      const std::vector<Eigen::MatrixXd>& resets, const Eigen::MatrixXd& actions);
+
+  /// Every trainable parameter in a fixed order (optimizer and checkpoint order).
+  std::vector<nn::Parameter*> parameters();
+
+ private:
+  /// Log-probs, entropy and values from the features the heads read (M x features).
+  PolicyEvaluation heads(nn::Tape& tape, nn::Var actor_features, nn::Var critic_features,
+                         const Eigen::MatrixXd& actions);
+  void distribution_outputs(const Eigen::MatrixXd& head, Rng* rng, PolicyOutput& out) const;
+
+  PolicyDef def_;
+  ActionKind action_kind_;
+  std::optional<nn::GRU> trunk_;
+  nn::MLP actor_, critic_;
+  nn::Parameter log_std_;  ///< 1 x d (continuous only)
+  nn::Workspace actor_workspace_, critic_workspace_, trunk_workspace_;
+};
+
+}  // namespace cpo::rl

@@ -1,0 +1,179 @@
+#pragma once
+/// PPO (Schulman et al. 2017) in the order of CleanRL's ppo.py / ppo_continuous_action.py:
+/// rollout -> GAE -> advantage correction (the CPO hook) -> epochs of shuffled minibatches ->
+/// clipped surrogate + (clipped) value loss - entropy bonus -> global grad-norm clip -> Adam.
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "core/rng.hpp"
+#include "core/run_dir.hpp"
+#include "core/thread_pool.hpp"
+#include "nn/archive.hpp"
+#include "nn/optim.hpp"
+#include "rl/experiment_config.hpp"
+#include "rl/normalize.hpp"
+#include "rl/policy.hpp"
+#include "rl/rollout.hpp"
+#include "rl/vector_env.hpp"
+
+namespace cpo::rl {
+
+/// The fixed targets of one minibatch (M x 1 each), gathered from the rollout.
+struct MinibatchTargets {
+  Matrix old_log_probs;
+  Matrix advantages;  ///< as stored (normalized inside ppo_loss when norm_adv)
+  Matrix returns;
+  Matrix old_values;
+};
+
+/// The PPO loss of one minibatch and its logged parts (CleanRL's names).
+struct PpoLoss {
+  nn::Var loss;  ///< pg_loss - ent_coef·entropy + vf_coef·v_loss, 1 x 1 on the tape
+  double policy_loss = 0.0;
+  double value_loss = 0.0;
+  double entropy = 0.0;
+  double old_approx_kl = 0.0;  ///< mean(-log ratio)
+  double approx_kl = 0.0;      ///< mean((ratio - 1) - log ratio), Schulman's low-variance estimator
+  double clipfrac = 0.0;       ///< fraction of samples with |ratio - 1| > clip_coef
+};
+
+/// Records the PPO loss of `evaluation` (the current policy on the minibatch) against `targets`.
+PpoLoss ppo_loss(nn::Tape& tape, const PolicyEvaluation& evaluation, const MinibatchTargets& targets,
+                 const PpoConfig& config);
+
+/// Thrown when a loss or gradient is NaN/Inf; the run stops without writing a checkpoint, so
+/// the last good one stays on disk.
+class TrainingDiverged : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// The extension point of CPO (DESIGN.md §3: A_causal = A_GAE + λ·Φ). Invoked once per
+/// iteration after GAE and before the update, with the whole rollout (observations, actions,
+/// each step's scm_values, GAE advantages, returns); it may change only `rollout.advantages`
+/// (the value targets `rollout.returns` stay A_GAE + V). Its state joins the checkpoint.
+class AdvantageCorrection {
+ public:
+  virtual ~AdvantageCorrection() = default;
+  /// Adjusts rollout.advantages in place; appends the metrics it wants logged to `metrics`.
+  virtual void correct_advantages(RolloutBuffer& rollout, VectorEnv& envs, MetricsRow& metrics) = 0;
+  /// Adds the correction's state to a checkpoint (tensors/header under its own prefix).
+  virtual void save_state(nn::TensorArchive& /*archive*/) const {}
+  /// Restores what save_state wrote.
+  virtual void load_state(const nn::TensorArchive& /*archive*/, const std::string& /*source*/) {}
+};
+
+/// Version of checkpoint.bin / checkpoint.json written by PpoTrainer.
+inline constexpr int kCheckpointFormatVersion = 1;
+
+/// The JSON description of a spec stored in checkpoint.json (features, bounds, action kind).
+json spec_to_json(const EnvSpec& spec);
+
+class PpoTrainer {
+ public:
+  /// Builds num_envs envs, the policy, Adam and normalizers for `config`. `pool` (may be null)
+  /// steps the envs; `correction` (may be null) is the advantage hook.
+  PpoTrainer(const ExperimentConfig& config, ThreadPool* pool,
+             std::shared_ptr<AdvantageCorrection> correction = nullptr);
+
+  /// One iteration (rollout, advantages, update); returns its metrics row (CleanRL's keys:
+  /// charts/episodic_return, charts/sps, losses/approx_kl, ...). Throws TrainingDiverged.
+  MetricsRow iterate();
+
+  bool finished() const { return iteration_ >= config_.num_iterations(); }
+  std::int64_t global_step() const { return global_step_; }
+  std::int64_t iteration() const { return iteration_; }
+  const ExperimentConfig& config() const { return config_; }
+  ActorCritic& policy() { return *policy_; }
+  const ObservationNormalizer& obs_normalizer() const { return obs_normalizer_; }
+  const RolloutBuffer& rollout() const { return buffer_; }
+
+  /// Everything needed to continue bit-identically: parameters, Adam, normalizers, RNG states,
+  /// env states (episode numbers + actions since reset), recurrent state, counters.
+  nn::TensorArchive checkpoint() const;
+  /// Restores a checkpoint written by a trainer of the same config; `source` names it in
+  /// errors (InputError on a mismatch).
+  void restore(const nn::TensorArchive& archive, const std::string& source);
+  /// Writes checkpoint.bin and checkpoint.json (format version, env, specs) atomically.
+  void save_checkpoint(const RunDir& run) const;
+
+ private:
+  /// The inputs of one minibatch (or shard): MLP rows, or GRU sequences.
+  struct Minibatch {
+    Matrix obs;                            // MLP: M x obs
+    std::vector<Matrix> sequence_obs;      // GRU: seq_len entries, B x obs
+    std::vector<Matrix> resets;            // GRU: seq_len entries, B x 1
+    std::vector<Matrix> initial_hidden;    // GRU: per layer B x H
+    Matrix actions;
+    MinibatchTargets targets;
+  };
+  /// A part of a minibatch whose gradient one thread computes: shard 0 uses the policy itself,
+  /// the others a replica that copies its parameters before each minibatch.
+  struct GradientShard {
+    std::unique_ptr<ActorCritic> replica;
+    std::vector<nn::Parameter*> parameters;
+    nn::Tape tape;
+    Minibatch data;
+    PpoLoss loss;
+  };
+  /// Minibatches are always cut into this many shards (results independent of --threads).
+  static constexpr std::size_t kGradientShards = 2;
+
+  void collect_rollout(std::vector<EpisodeRecord>& finished);
+  void compute_advantages();
+  MetricsRow update(double learning_rate);
+  void gather_minibatch(std::span<const std::int64_t> indices, Minibatch& out) const;
+  /// Records the shard's loss (scaled by its share `weight` of the minibatch) and back-propagates.
+  void backward_shard(GradientShard& shard, double weight, const PpoConfig& shard_config);
+
+  ExperimentConfig config_;
+  ThreadPool* pool_;
+  std::shared_ptr<AdvantageCorrection> correction_;
+  VectorEnv envs_;
+  std::unique_ptr<ActorCritic> policy_;
+  std::vector<nn::Parameter*> parameters_;
+  nn::Adam optimizer_;
+  ObservationNormalizer obs_normalizer_;
+  RewardScaler reward_scaler_;
+  Rng action_rng_, shuffle_rng_;
+  RolloutBuffer buffer_;
+  std::vector<GradientShard> shards_;
+
+  Matrix next_obs_;                   // N x obs, normalized
+  Matrix next_episode_starts_;        // N x 1
+  std::vector<Matrix> hidden_;        // recurrent state per layer, N x H
+  std::int64_t global_step_ = 0;
+  std::int64_t iteration_ = 0;
+  std::int64_t steps_at_start_ = 0;   // for charts/sps after a resume
+  double seconds_ = 0.0;              // wall time spent in iterate() by this process
+
+  // Reused per step / minibatch to avoid allocations in the hot loop.
+  VectorStep step_;
+  PolicyOutput acting_;
+  Matrix env_actions_, raw_rewards_;
+  std::vector<std::int64_t> indices_;
+};
+
+}  // namespace cpo::rl
+
+namespace cpo::rl {
+
+/// A trained policy loaded from a run directory, ready to act (cpo-eval, explainers, deploy).
+struct TrainedPolicy {
+  ExperimentConfig config;
+  EnvSpec spec;
+  std::unique_ptr<ActorCritic> policy;
+  ObservationNormalizer normalizer;  ///< frozen statistics of the run
+  std::int64_t global_step = 0;
+};
+
+/// Loads config.json, checkpoint.json and checkpoint.bin of `run`. InputError (naming the file)
+/// when the checkpoint is missing, of another format version, or its observation/action specs
+/// differ from the env's (e.g. an action-dimension mismatch).
+TrainedPolicy load_trained_policy(const RunDir& run);
+
+}  // namespace cpo::rl

@@ -1,0 +1,52 @@
+#pragma once
+/// A training run on disk (DESIGN.md §4): creates or reopens the run directory, drives
+/// PpoTrainer, appends metrics.csv, writes checkpoints (every /train/checkpoint_every steps and
+/// at the end) and shows a progress line on a terminal. cpo-train is a thin layer over this.
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "core/json.hpp"
+#include "core/run_dir.hpp"
+#include "rl/ppo.hpp"
+
+namespace cpo::rl {
+
+struct TrainingRunOptions {
+  int threads = 1;
+  /// Stop with a checkpoint once this many env steps are done (0: run to /train/total_steps);
+  /// the run continues later with resume_training (time-boxed jobs, tests).
+  std::int64_t stop_after_steps = 0;
+  /// The schema the run's config.json is resolved with on resume (a method that adds a config
+  /// section passes its extended schema).
+  const ConfigSchema* schema = &ppo_experiment_schema();
+  /// Builds the advantage hook for the run's config (unset: plain PPO).
+  std::function<std::shared_ptr<AdvantageCorrection>(const ExperimentConfig&)> make_correction;
+};
+
+struct TrainingRunResult {
+  RunDir run;
+  std::string env;
+  bool completed = false;         ///< reached /train/total_steps (false: stopped early)
+  std::int64_t global_step = 0;
+  std::int64_t iterations = 0;
+  double steps_per_second = 0.0;  ///< this process's whole loop (env + inference + update)
+  MetricsRow last_metrics;        ///< the final metrics row (empty if no iteration ran)
+};
+
+/// Creates the run directory `out` (InputError if it already holds a run), writes config.json
+/// (the resolved config) and trains.
+TrainingRunResult start_training(const json& resolved_config, const std::string& config_file,
+                                 const std::filesystem::path& out, const TrainingRunOptions& options);
+
+/// Continues the run in `run_dir` from its last checkpoint (or from the start if it was killed
+/// before the first one), bit-identically: metrics rows after the checkpoint are dropped and
+/// recomputed.
+TrainingRunResult resume_training(const std::filesystem::path& run_dir, const TrainingRunOptions& options);
+
+/// {"run", "env", "completed", "global_step", "iterations", "sps", "final": {metric: value}}.
+json training_result_to_json(const TrainingRunResult& result);
+
+}  // namespace cpo::rl

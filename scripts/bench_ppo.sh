@@ -1,0 +1,84 @@
+#!/usr/bin/env bash
+# PPO calibration benchmark (issue 3): trains and evaluates the published-result configs and
+# prints returns and whole-loop throughput (env + inference + update, env steps/s).
+#   CartPole-v1: 5 seeds x 100k steps, deterministic eval over 100 episodes, goal >= 475 each
+#   Pendulum-v1: 5 seeds x 300k steps, deterministic eval over 100 episodes, goal >= -250 each
+#   Throughput on 2 threads for both (goal >= 20000 steps/s on CartPole), and the GRU configs'.
+# Usage: scripts/bench_ppo.sh [--quick]   (--quick: 2 seeds, 20 eval episodes, short GRU runs)
+# Env: CPO_BUILD_DIR (default build), BENCH_OUT (default runs/bench_ppo-<UTC time>), BENCH_THREADS (2).
+# Exit status: 0 when every goal is met, 1 otherwise.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+bin="${CPO_BUILD_DIR:-$root/build}/bin"
+threads="${BENCH_THREADS:-2}"
+out="${BENCH_OUT:-$root/runs/bench_ppo-$(date -u +%Y%m%d-%H%M%S)}"
+seeds=(1 2 3 4 5)
+episodes=100
+gru_steps=20480
+paper_steps=8192
+if [[ "${1:-}" == "--quick" ]]; then
+  seeds=(1 2)
+  episodes=20
+  gru_steps=4096
+  paper_steps=2048
+elif [[ $# -gt 0 ]]; then
+  echo "usage: $0 [--quick]" >&2
+  exit 2
+fi
+for tool in "$bin/cpo-train" "$bin/cpo-eval"; do
+  [[ -x "$tool" ]] || { echo "bench_ppo: $tool is missing; build first (scripts/build.sh)" >&2; exit 2; }
+done
+command -v python3 >/dev/null || { echo "bench_ppo: python3 is needed to read the JSON results" >&2; exit 2; }
+mkdir -p "$out"
+json_field() { python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print(eval('d'+sys.argv[2]))" "$@"; }
+
+failures=0
+summary="$out/summary.tsv"
+printf 'config\tseed\tsteps\treturn_mean\treturn_sd\tsps\tgoal\tmet\n' >"$summary"
+
+# bench CONFIG GOAL: trains every seed, evaluates it, checks return >= GOAL.
+bench() {
+  local config="$1" goal="$2" name
+  name="$(basename "$config" .json)"
+  for seed in "${seeds[@]}"; do
+    local run="$out/$name-seed$seed"
+    "$bin/cpo-train" --config "$config" --seed "$seed" --threads "$threads" --out "$run" --json \
+      --log-level warn >"$run.train.json"
+    "$bin/cpo-eval" --run "$run" --episodes "$episodes" --deterministic --json --log-level warn >"$run.eval.json"
+    local steps sps mean sd met
+    steps="$(json_field "$run.train.json" "['global_step']")"
+    sps="$(json_field "$run.train.json" "['sps']")"
+    mean="$(json_field "$run.eval.json" "['return']['mean']")"
+    sd="$(json_field "$run.eval.json" "['return']['sd']")"
+    met="$(python3 -c "print('yes' if $mean >= $goal else 'no')")"
+    [[ "$met" == yes ]] || failures=$((failures + 1))
+    printf '%s\t%s\t%s\t%.2f\t%.2f\t%.0f\t%s\t%s\n' "$name" "$seed" "$steps" "$mean" "$sd" "$sps" "$goal" "$met" \
+      | tee -a "$summary"
+  done
+}
+
+# throughput CONFIG STEPS: the whole training loop's env steps/s on $threads threads.
+throughput() {
+  local config="$1" steps="$2" name run
+  name="$(basename "$config" .json)"
+  run="$out/$name-throughput"
+  "$bin/cpo-train" --config "$config" --threads "$threads" --set "/train/total_steps=$steps" --out "$run" --json \
+    --log-level warn >"$run.train.json"
+  printf '%s\t-\t%s\t-\t-\t%.0f\t-\t-\n' "$name" "$(json_field "$run.train.json" "['global_step']")" \
+    "$(json_field "$run.train.json" "['sps']")" | tee -a "$summary"
+}
+
+echo "bench_ppo: results in $out (threads $threads)" >&2
+bench "$root/configs/cartpole_ppo.json" 475
+bench "$root/configs/pendulum_ppo.json" -250
+throughput "$root/configs/cartpole_gru_ppo.json" "$gru_steps"
+throughput "$root/configs/paper_gru_ppo.json" "$paper_steps"
+
+cartpole_sps="$(awk -F'\t' '$1=="cartpole_ppo" {s+=$6; n++} END {printf "%.0f", s/n}' "$summary")"
+pendulum_sps="$(awk -F'\t' '$1=="pendulum_ppo" {s+=$6; n++} END {printf "%.0f", s/n}' "$summary")"
+echo
+echo "CartPole-v1 mean throughput: $cartpole_sps env steps/s (goal >= 20000)"
+echo "Pendulum-v1 mean throughput: $pendulum_sps env steps/s"
+if (( cartpole_sps < 20000 )); then failures=$((failures + 1)); fi
+echo "goals missed: $failures"
+[[ $failures -eq 0 ]]
