@@ -1,7 +1,10 @@
 /// cpo-eval: evaluates a trained run (or an env's reference / random policy) over N episodes:
 /// return mean ± sd and 95% CI, success, collision and cost rates, decision latency.
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cstdio>
+#include <filesystem>
+#include <optional>
 #include <iostream>
 
 #include "core/app.hpp"
@@ -9,6 +12,7 @@
 #include "core/log.hpp"
 #include "core/run_dir.hpp"
 #include "eval/episodes.hpp"
+#include "explain/attribution.hpp"
 #include "rl/experiment_config.hpp"
 
 namespace {
@@ -31,6 +35,40 @@ void print_summary(const cpo::json& report) {
               report.at("cost_rate").get<double>(), report.at("latency_ms").value("mean", 0.0),
               report.at("latency_ms").value("p50", 0.0), report.at("latency_ms").value("p99", 0.0));
 }
+
+/// Wraps an agent: every decision is explained causally (docs/cfs.md) and written to
+/// traces.jsonl, inside act(), so the latency cpo-eval measures includes the explanation.
+class ExplainingAgent final : public cpo::eval::Agent {
+ public:
+  ExplainingAgent(cpo::eval::Agent& inner, cpo::explain::CausalExplainer& explainer,
+                  cpo::explain::ExplainPolicy policy, const std::filesystem::path& traces, std::uint64_t seed)
+      : inner_(inner), explainer_(explainer), policy_(std::move(policy)), traces_(traces), rng_(seed) {}
+  void begin_episode() override {
+    inner_.begin_episode();
+    ++episode_;
+    step_ = 0;
+  }
+  Eigen::VectorXd act(const Eigen::VectorXd& obs, const cpo::rl::Env& env) override {
+    Eigen::VectorXd action = inner_.act(obs, env);
+    cpo::json record = cpo::explain::explanation_to_json(explainer_.explain(env, env.scm_values(), policy_, rng_));
+    record["episode"] = episode_ - 1;
+    record["step"] = step_++;
+    traces_.write(record);
+    return action;
+  }
+
+ private:
+  cpo::eval::Agent& inner_;
+  cpo::explain::CausalExplainer& explainer_;
+  cpo::explain::ExplainPolicy policy_;
+  cpo::JsonLinesWriter traces_;
+  cpo::Rng rng_;
+  long episode_ = 0;
+  int step_ = 0;
+};
+
+/// Episodes over which cpo-eval measures CFS (each state of them is explained twice).
+constexpr int kCfsEpisodes = 5;
 
 }  // namespace
 
@@ -56,6 +94,8 @@ int main(int argc, char** argv) {
   auto* deterministic_flag =
       app.add_flag("--deterministic", deterministic, "act with the policy's mode (default: the run's /eval/deterministic)");
   app.add_flag("--stochastic", stochastic, "sample actions from the policy")->excludes(deterministic_flag);
+  bool explain = false;
+  app.add_flag("--explain", explain, "explain every decision causally into RUN/traces.jsonl (latency includes it)");
   app.add_option("--out", out, "also write the eval JSON here (default with --run: RUN/eval.json)")->type_name("FILE");
   run_option->excludes(env_option);
 
@@ -73,7 +113,34 @@ int main(int argc, char** argv) {
       cpo::eval::PolicyAgent agent(trained, use_mode, seed);
       const cpo::eval::EvalOptions options{episodes > 0 ? episodes : trained.config.eval.episodes, seed,
                                            trained.config.ppo.gamma};
-      report = cpo::eval::report_to_json(cpo::eval::evaluate(*env, agent, options));
+      const bool explainable = env->ground_truth_scm().has_value() && !trained.policy->recurrent();
+      if (explain && !explainable)
+        throw cpo::InputError("--explain", "", "a run of an mlp policy on an env with a ground-truth SCM");
+      std::optional<cpo::explain::CausalExplainer> explainer;
+      std::optional<cpo::explain::ExplainPolicy> view;
+      if (explainable) {
+        explainer.emplace(cpo::explain::ground_truth_scm(*env), env->spec(),
+                          cpo::explain::default_explainer_options(env->spec()));
+        view = cpo::explain::actor_critic_policy(*trained.policy, trained.normalizer, env->spec());
+      }
+      if (explain) {
+        ExplainingAgent explaining(agent, *explainer, *view, run.traces_jsonl(), seed);
+        report = cpo::eval::report_to_json(cpo::eval::evaluate(*env, explaining, options));
+        report["traces"] = run.traces_jsonl().string();
+      } else {
+        report = cpo::eval::report_to_json(cpo::eval::evaluate(*env, agent, options));
+      }
+      if (explainable) {
+        cpo::explain::CfsRunOptions cfs_options;
+        cfs_options.episodes = std::min(kCfsEpisodes, options.episodes);
+        cfs_options.seed = seed;
+        const cpo::explain::CfsReport cfs = cpo::explain::measure_cfs(
+            *env, *view,
+            [&agent](const cpo::rl::Env& e, const Eigen::VectorXd& obs, cpo::Rng&) { return agent.act(obs, e); },
+            cfs_options, "causal:" + run.root.string());
+        report["cfs"] = cfs.cfs.cfs;
+        report["cfs_states"] = cfs.states;
+      }
       report["run"] = run.root.string();
       report["global_step"] = trained.global_step;
       report["deterministic"] = use_mode;
@@ -81,6 +148,7 @@ int main(int argc, char** argv) {
       cpo::write_json_atomic(run.eval_json(), report);
     } else {
       if (policy_kind.empty()) throw cpo::InputError("--policy", "", "reference or random together with --env");
+      if (explain) throw cpo::InputError("--explain", "", "--run DIR (the traces go to RUN/traces.jsonl)");
       std::unique_ptr<cpo::rl::Env> env = cpo::rl::make_env(env_name, {}, "--env", "");
       if (!shift.empty()) {
         try {
@@ -96,7 +164,22 @@ int main(int argc, char** argv) {
       } else {
         agent = std::make_unique<cpo::eval::RandomAgent>(seed);
       }
-      report = cpo::eval::report_to_json(cpo::eval::evaluate(*env, *agent, {episodes > 0 ? episodes : 100, seed, 0.99}));
+      const int count = episodes > 0 ? episodes : 100;
+      report = cpo::eval::report_to_json(cpo::eval::evaluate(*env, *agent, {count, seed, 0.99}));
+      if (env->ground_truth_scm()) {
+        const cpo::explain::ExplainPolicy view =
+            policy_kind == "reference"
+                ? cpo::explain::scm_controller_policy(cpo::explain::ground_truth_scm(*env), env->spec())
+                : cpo::explain::constant_policy(env->spec());
+        cpo::explain::CfsRunOptions cfs_options;
+        cfs_options.episodes = std::min(kCfsEpisodes, count);
+        cfs_options.seed = seed;
+        const cpo::explain::CfsReport cfs = cpo::explain::measure_cfs(
+            *env, view, [&agent](const cpo::rl::Env& e, const Eigen::VectorXd& obs, cpo::Rng&) { return agent->act(obs, e); },
+            cfs_options, "causal:" + policy_kind);
+        report["cfs"] = cfs.cfs.cfs;
+        report["cfs_states"] = cfs.states;
+      }
       report["policy"] = policy_kind;
       report["seed"] = seed;
     }

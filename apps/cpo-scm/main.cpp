@@ -184,6 +184,7 @@ int main(int argc, char** argv) {
     if (export_cmd->parsed()) {
       auto env = cpo::rl::make_env(env_name, json::object(), kCommandLine, "--env");
       if (!condition.empty()) env->set_condition(condition);
+      env->reset(seed);  // a condition takes effect at reset; the SCM is that of an episode of it
       const std::optional<json> spec = env->ground_truth_scm();
       if (!spec) throw InputError(kCommandLine, "--env", "an environment with a ground-truth SCM (\"" + env_name + "\" has none)");
       const Scm scm = load_scm(*spec, env_name + " ground truth");

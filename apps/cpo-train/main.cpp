@@ -7,6 +7,7 @@
 #include "core/app.hpp"
 #include "core/log.hpp"
 #include "eval/plot.hpp"
+#include "rl/causal_advantage.hpp"
 #include "rl/training_run.hpp"
 
 namespace {
@@ -18,6 +19,16 @@ std::filesystem::path default_run_dir(const std::string& config_path) {
   char stamp[32];
   std::strftime(stamp, sizeof stamp, "%Y%m%d-%H%M%S", std::gmtime(&now));
   return std::filesystem::path("runs") / (stem + "-" + stamp);
+}
+
+/// CPO's causal advantage for a config (/cpo/lambda = 0: a no-op, the run is PPO exactly).
+std::shared_ptr<cpo::rl::AdvantageCorrection> make_causal_advantage(const cpo::rl::ExperimentConfig& config) {
+  const cpo::rl::CausalAdvantageConfig cpo_config = cpo::rl::parse_cpo_section(config.resolved, config.file);
+  if (cpo_config.lambda == 0.0) return nullptr;
+  // The trainer does not hand its policy to the correction yet, so only the kernel estimator runs here.
+  if (cpo_config.observational == cpo::rl::ObservationalEstimator::policy)
+    throw cpo::InputError(config.file, "/cpo/observational", "kernel (cpo-train does not run the policy estimator yet)");
+  return cpo::rl::CausalAdvantage::from_experiment(config);
 }
 
 void plot_learning_curve(const cpo::RunDir& run, const std::string& env) {
@@ -33,7 +44,7 @@ void plot_learning_curve(const cpo::RunDir& run, const std::string& env) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Train a PPO policy (CleanRL-faithful) from a JSON experiment config.\n"
+  CLI::App app{"Train a PPO or CPO policy (CleanRL-faithful PPO; CPO when /cpo/lambda > 0) from a JSON experiment config.\n"
                "Writes a run directory: config.json (resolved), checkpoint.bin + checkpoint.json, metrics.csv,\n"
                "figures/learning_curve.png. Exit codes: 0 success, 1 runtime failure (e.g. NaN loss), 2 bad input."};
   cpo::CommonOptions common;
@@ -54,6 +65,7 @@ int main(int argc, char** argv) {
     cpo::rl::TrainingRunOptions options;
     options.threads = static_cast<int>(common.threads);
     options.stop_after_steps = stop_after;
+    options.make_correction = make_causal_advantage;
     cpo::rl::TrainingRunResult result;
     if (!resume.empty()) {
       if (common.seed) throw cpo::InputError("--seed", "", "no seed with --resume: the run keeps its config's seed");

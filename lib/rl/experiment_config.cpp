@@ -1,4 +1,5 @@
 #include "rl/experiment_config.hpp"
+#include "rl/causal_advantage.hpp"
 
 #include "core/error.hpp"
 
@@ -68,6 +69,7 @@ const ConfigSchema& ppo_experiment_schema() {
   static const ConfigSchema schema = [] {
     ConfigSchema built;
     declare_ppo_experiment(built);
+    declare_cpo_section(built);  // /cpo/lambda = 0 by default: a PPO config stays PPO
     return built;
   }();
   return schema;

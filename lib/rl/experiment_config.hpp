@@ -66,7 +66,8 @@ struct ExperimentConfig {
 
 /// Declares /env, /train, /ppo, /policy and /eval in `schema`.
 void declare_ppo_experiment(ConfigSchema& schema);
-/// The schema of a PPO experiment (declare_ppo_experiment on a fresh schema, built once).
+/// The schema of every experiment, built once: declare_ppo_experiment plus CPO's /cpo section
+/// (declare_cpo_section; /cpo/lambda = 0 by default, so a PPO config trains PPO exactly).
 const ConfigSchema& ppo_experiment_schema();
 
 /// The typed view of a resolved config; throws InputError(file, pointer, ...) for combinations

@@ -182,6 +182,12 @@ TEST_F(ScmCli, ExportPrintsAnEnvironmentsGroundTruth) {
   const json written = run_json("export --env " + env_name + " --out " + temp("gt.json"));
   EXPECT_EQ(written["env"], env_name);
   EXPECT_EQ(cpo::scm::scm_to_json(cpo::scm::load_scm_file(temp("gt.json"))), cpo::scm::scm_to_json(scm));
+  const std::vector<std::string> conditions = cpo::rl::make_env(env_name)->spec().conditions;
+  if (conditions.size() > 1) {  // --condition selects that condition's SCM, not the default's
+    const json other = run_json("export --env " + env_name + " --condition " + conditions.back() + " --out " + temp("gt2.json"));
+    EXPECT_EQ(other["condition"], conditions.back());
+    EXPECT_NE(cpo::scm::scm_to_json(cpo::scm::load_scm_file(temp("gt2.json"))), cpo::scm::scm_to_json(scm));
+  }
   EXPECT_EQ(run("export --env no_such_env").code, 2);
 }
 

@@ -1,0 +1,145 @@
+/// cpo-cfs: the Causal Fidelity Score (docs/cfs.md) of a trained policy, of an env's own
+/// controllers, or of two attribution matrices, with the per-variable contributions to the
+/// distance so that a user sees which causes the policy gets wrong.
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <cstdio>
+#include <iostream>
+
+#include "core/app.hpp"
+#include "core/error.hpp"
+#include "core/json.hpp"
+#include "core/run_dir.hpp"
+#include "explain/attribution.hpp"
+#include "rl/experiment_config.hpp"
+#include "rl/ppo.hpp"
+
+namespace {
+
+using cpo::InputError;
+using cpo::json;
+using namespace cpo::explain;
+
+const std::string kCommandLine = "<command line>";
+
+/// The contributions table, largest loss first.
+void print_contributions(const CfsResult& result) {
+  std::vector<VariableContribution> rows = result.contributions;
+  std::stable_sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) { return a.cfs_loss > b.cfs_loss; });
+  std::printf("CFS = %.4f  (distance %.4f, |E_SCM| %.4f)\n", result.cfs, result.distance, result.truth_norm);
+  std::printf("%-24s %10s %12s %12s %12s\n", "variable", "cfs_loss", "row_dist", "policy_mass", "truth_mass");
+  for (const VariableContribution& c : rows) {
+    std::printf("%-24s %10.4f %12.4f %12.4f %12.4f\n", c.variable.c_str(), c.cfs_loss, c.row_distance, c.policy_mass,
+                c.truth_mass);
+  }
+}
+
+Eigen::VectorXd random_action(const cpo::rl::EnvSpec& spec, cpo::Rng& rng) {
+  if (spec.action_kind == cpo::rl::ActionKind::discrete)
+    return Eigen::VectorXd::Constant(1, static_cast<double>(rng.below(static_cast<std::uint64_t>(spec.action_count))));
+  Eigen::VectorXd action(spec.action_size());
+  for (Eigen::Index j = 0; j < action.size(); ++j) {
+    const cpo::rl::Feature& f = spec.action[static_cast<std::size_t>(j)];
+    action(j) = rng.uniform(f.low, f.high);
+  }
+  return action;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Causal Fidelity Score: how closely a policy's causal attributions match the ground-truth SCM's"};
+  cpo::CommonOptions common;
+  cpo::add_common_options(app, common);
+  std::string run_path, env_name, policy_name, condition, matrix_path, truth_path;
+  CfsRunOptions options;
+  app.add_option("--run", run_path, "run directory of a trained policy (CFS on its env)");
+  app.add_option("--env", env_name, "registered env name (with --policy)");
+  app.add_option("--policy", policy_name, "the env's own controller: reference or random (with --env)")
+      ->check(CLI::IsMember({"reference", "random"}));
+  app.add_option("--condition", condition, "env condition to evaluate in (default: the run's or the env's)");
+  app.add_option("--matrix", matrix_path, "attribution matrix of a policy (JSON, docs/cfs.md; with --truth)");
+  app.add_option("--truth", truth_path, "ground-truth attribution matrix (with --matrix)");
+  app.add_option("--episodes", options.episodes, "episodes to play")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--stride", options.state_stride, "explain every n-th state of an episode")
+      ->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--samples", options.explainer.noise_samples, "K noise draws per intervention (threshold noise)")
+      ->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--step", options.explainer.step_fraction, "intervention step as a fraction of each variable's scale")
+      ->check(CLI::PositiveNumber)->capture_default_str();
+
+  return cpo::run_app(argc, argv, app, [&] {
+    const int modes = (!run_path.empty() ? 1 : 0) + (!env_name.empty() ? 1 : 0) + (!matrix_path.empty() ? 1 : 0);
+    if (modes != 1) throw InputError(kCommandLine, "--run/--env/--matrix", "exactly one of --run DIR, --env NAME, --matrix FILE");
+    if (!matrix_path.empty()) {
+      if (truth_path.empty()) throw InputError(kCommandLine, "--truth", "a truth matrix file with --matrix");
+      const AttributionMatrix policy = load_attribution_file(matrix_path);
+      const AttributionMatrix truth = load_attribution_file(truth_path);
+      const CfsResult result = causal_fidelity(policy, truth, matrix_path, truth_path);
+      if (common.json) {
+        cpo::print_json(cfs_to_json(result));
+      } else {
+        print_contributions(result);
+      }
+      return;
+    }
+    if (common.seed) options.seed = *common.seed;
+
+    std::unique_ptr<cpo::rl::Env> env;
+    std::optional<cpo::rl::TrainedPolicy> trained;
+    ExplainPolicy policy;
+    ActFn act;
+    std::string label;
+    if (!run_path.empty()) {
+      trained.emplace(cpo::rl::load_trained_policy(cpo::open_run_dir(run_path)));
+      if (trained->policy->recurrent())
+        throw InputError(run_path, "/policy/type", "an mlp policy (recurrent policies are not explained yet)");
+      env = cpo::rl::make_experiment_env(trained->config, condition);
+      policy = actor_critic_policy(*trained->policy, trained->normalizer, env->spec());
+      cpo::rl::ActorCritic& actor = *trained->policy;
+      const cpo::rl::ObservationNormalizer& normalizer = trained->normalizer;
+      act = [&actor, &normalizer](const cpo::rl::Env&, const Eigen::VectorXd& obs, cpo::Rng&) {
+        cpo::rl::PolicyOutput out;
+        std::vector<Eigen::MatrixXd> hidden;
+        actor.act(normalizer.normalize(obs.transpose()), hidden, Eigen::MatrixXd::Zero(1, 1), nullptr, out);
+        return Eigen::VectorXd(out.actions.row(0).transpose());
+      };
+      label = "causal:" + run_path;
+    } else {
+      if (policy_name.empty()) throw InputError(kCommandLine, "--policy", "reference or random with --env");
+      env = cpo::rl::make_env(env_name, json::object(), kCommandLine, "--env");
+      if (!condition.empty()) env->set_condition(condition);
+      if (policy_name == "reference") {
+        policy = scm_controller_policy(ground_truth_scm(*env), env->spec());
+        act = [](const cpo::rl::Env& e, const Eigen::VectorXd&, cpo::Rng&) {
+          const std::optional<Eigen::VectorXd> action = e.reference_action();
+          if (!action) throw InputError(kCommandLine, "--policy", "an env with a reference controller");
+          return *action;
+        };
+      } else {
+        policy = constant_policy(env->spec());
+        act = [](const cpo::rl::Env& e, const Eigen::VectorXd&, cpo::Rng& rng) { return random_action(e.spec(), rng); };
+      }
+      label = "causal:" + policy_name;
+    }
+    const CfsReport report = measure_cfs(*env, policy, act, options, label);
+    if (common.json) {
+      json result = cfs_to_json(report.cfs);
+      result["env"] = env->spec().name;
+      result["condition"] = env->condition();
+      result["policy"] = run_path.empty() ? policy_name : run_path;
+      result["episodes"] = options.episodes;
+      result["states"] = report.states;
+      result["mean_return"] = report.mean_return;
+      result["seconds"] = report.seconds;
+      result["policy_matrix"] = attribution_to_json(report.policy);
+      result["truth_matrix"] = attribution_to_json(report.truth);
+      cpo::print_json(result);
+    } else {
+      std::printf("%s on %s (%s): %ld states of %d episodes, mean return %.3f\n", label.c_str(),
+                  env->spec().name.c_str(), env->condition().c_str(), report.states, options.episodes,
+                  report.mean_return);
+      print_contributions(report.cfs);
+    }
+  });
+}

@@ -1,0 +1,569 @@
+#include "explain/explainer.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <numeric>
+#include <set>
+#include <stdexcept>
+
+#include "core/error.hpp"
+#include "nn/tape.hpp"
+#include "scm/graph.hpp"
+#include "scm/simulate.hpp"
+
+namespace cpo::explain {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+/// Draws tried per noise sample when conditioning a threshold mechanism's noise on the state.
+constexpr int kAbductionTries = 64;
+
+/// Columns `columns` of `rows` as a ParentBatch.
+scm::ParentBatch gather_columns(const Eigen::MatrixXd& rows, const std::vector<int>& columns) {
+  scm::ParentBatch batch(rows.rows(), static_cast<Eigen::Index>(columns.size()));
+  for (std::size_t k = 0; k < columns.size(); ++k) batch.col(static_cast<Eigen::Index>(k)) = rows.col(columns[k]);
+  return batch;
+}
+
+/// The SCM indices of a mechanism's parents, in its parent order.
+std::vector<int> parent_columns(const scm::Scm& scm, const scm::Mechanism& mechanism) {
+  std::vector<int> columns;
+  for (const std::string& parent : mechanism.parents) columns.push_back(scm::variable_index(scm, parent));
+  return columns;
+}
+
+/// The SCM variable of an action feature: its scm_variable, else a variable of the same name.
+int action_variable(const scm::Scm& scm, const rl::Feature& feature) {
+  const std::string& name = feature.scm_variable.empty() ? feature.name : feature.scm_variable;
+  const int index = scm::variable_index(scm, name);
+  if (index < 0) throw InputError("<scm>", "/variables", "a variable for the action '" + name + "'");
+  return index;
+}
+
+/// The standard normal CDF.
+double normal_cdf(double z) { return 0.5 * std::erfc(-z / std::sqrt(2.0)); }
+
+/// The q-quantile (0..1) of `values` by linear interpolation between order statistics.
+double quantile(std::vector<double> values, double q) {
+  std::sort(values.begin(), values.end());
+  const double position = q * static_cast<double>(values.size() - 1);
+  const auto below = static_cast<std::size_t>(std::floor(position));
+  const std::size_t above = std::min(below + 1, values.size() - 1);
+  return values[below] + (position - static_cast<double>(below)) * (values[above] - values[below]);
+}
+
+/// A number for a sentence: 3 significant digits.
+std::string sentence_number(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.3g", value);
+  return buffer;
+}
+
+std::string format_percent(double probability) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.0f%%", 100.0 * probability);
+  return buffer;
+}
+
+std::string format_beta(double beta) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.2f", beta);
+  return buffer;
+}
+
+}  // namespace
+
+std::vector<std::string> action_output_names(const rl::EnvSpec& spec) {
+  std::vector<std::string> names;
+  if (spec.action_kind == rl::ActionKind::discrete) {
+    const std::string base = spec.action.empty() ? "action" : spec.action.front().name;
+    for (int k = 0; k < spec.action_count; ++k) names.push_back(base + "=" + std::to_string(k));
+  } else {
+    for (const rl::Feature& feature : spec.action) names.push_back(feature.name);
+  }
+  return names;
+}
+
+ExplainPolicy actor_critic_policy(rl::ActorCritic& policy, const rl::ObservationNormalizer& normalizer,
+                                  const rl::EnvSpec& spec) {
+  if (policy.recurrent()) throw std::invalid_argument("actor_critic_policy: recurrent policies are not supported");
+  ExplainPolicy view;
+  view.outputs = action_output_names(spec);
+  view.discrete = spec.action_kind == rl::ActionKind::discrete;
+  if (!view.discrete) {
+    for (nn::Parameter* parameter : policy.parameters()) {
+      if (parameter->name == "actor/log_std") view.action_sd = parameter->value.row(0).transpose().array().exp();
+    }
+    Eigen::VectorXd low(spec.action.size()), high(spec.action.size());
+    for (std::size_t j = 0; j < spec.action.size(); ++j) {
+      low(static_cast<Eigen::Index>(j)) = spec.action[j].low;
+      high(static_cast<Eigen::Index>(j)) = spec.action[j].high;
+    }
+    view.evaluate = [&policy, &normalizer, low, high](const Eigen::MatrixXd& obs, const Eigen::MatrixXd&) {
+      rl::PolicyOutput out;
+      std::vector<Eigen::MatrixXd> hidden;
+      policy.act(normalizer.normalize(obs), hidden, Eigen::MatrixXd::Zero(obs.rows(), 1), nullptr, out);
+      // The env executes the clipped action, so effects are measured on it.
+      for (Eigen::Index j = 0; j < out.actions.cols(); ++j)
+        out.actions.col(j) = out.actions.col(j).cwiseMax(low(j)).cwiseMin(high(j));
+      return out.actions;
+    };
+  } else {
+    const int count = spec.action_count;
+    view.evaluate = [&policy, &normalizer, count](const Eigen::MatrixXd& obs, const Eigen::MatrixXd&) {
+      const Eigen::MatrixXd normalized = normalizer.normalize(obs);
+      Eigen::MatrixXd probabilities(obs.rows(), count);
+      nn::Tape tape;
+      for (int k = 0; k < count; ++k) {
+        tape.clear();
+        const rl::PolicyEvaluation evaluation =
+            policy.evaluate(tape, normalized, Eigen::MatrixXd::Constant(obs.rows(), 1, k));
+        probabilities.col(k) = evaluation.log_probs.value().col(0).array().exp();
+      }
+      return probabilities;
+    };
+  }
+  return view;
+}
+
+ExplainPolicy scm_controller_policy(const scm::Scm& scm, const rl::EnvSpec& spec) {
+  // The action variables in topological order (one may feed another).
+  std::vector<int> actions;
+  for (int index : scm::topological_order(scm)) {
+    if (scm.variables[static_cast<std::size_t>(index)].role != scm::VariableRole::action) continue;
+    const std::string& name = scm.variables[static_cast<std::size_t>(index)].name;
+    const auto found = scm.mechanisms.find(name);
+    if (found == scm.mechanisms.end() || !scm::is_evaluable(found->second))
+      throw InputError("<scm>", "/mechanisms/" + name, "an evaluable mechanism for the action (the reference controller)");
+    actions.push_back(index);
+  }
+  std::vector<scm::Mechanism> mechanisms;
+  std::vector<std::vector<int>> parents;
+  for (int index : actions) {
+    mechanisms.push_back(scm.mechanisms.at(scm.variables[static_cast<std::size_t>(index)].name));
+    parents.push_back(parent_columns(scm, mechanisms.back()));
+  }
+  ExplainPolicy view;
+  view.outputs = action_output_names(spec);
+  view.discrete = spec.action_kind == rl::ActionKind::discrete;
+  view.reads_observation = false;
+  std::vector<int> output_variables;
+  for (const rl::Feature& feature : spec.action) output_variables.push_back(action_variable(scm, feature));
+  const int count = spec.action_count;
+  const bool discrete = view.discrete;
+  std::vector<std::pair<double, double>> bounds;
+  for (const rl::Feature& feature : spec.action) bounds.emplace_back(feature.low, feature.high);
+  view.evaluate = [=](const Eigen::MatrixXd&, const Eigen::MatrixXd& scm_values) {
+    Eigen::MatrixXd rows = scm_values;
+    for (std::size_t k = 0; k < actions.size(); ++k) {
+      const Eigen::VectorXd noise = Eigen::VectorXd::Constant(rows.rows(), scm::noise_mean(mechanisms[k].noise));
+      rows.col(actions[k]) = scm::apply_mechanism(mechanisms[k], gather_columns(rows, parents[k]), noise);
+    }
+    if (discrete) {
+      Eigen::MatrixXd one_hot = Eigen::MatrixXd::Zero(rows.rows(), count);
+      for (Eigen::Index r = 0; r < rows.rows(); ++r) {
+        const double choice = std::clamp(std::round(rows(r, output_variables.front())), 0.0, count - 1.0);
+        one_hot(r, static_cast<Eigen::Index>(choice)) = 1.0;
+      }
+      return one_hot;
+    }
+    Eigen::MatrixXd out(rows.rows(), static_cast<Eigen::Index>(output_variables.size()));
+    for (std::size_t j = 0; j < output_variables.size(); ++j) {
+      out.col(static_cast<Eigen::Index>(j)) =
+          rows.col(output_variables[j]).array().max(bounds[j].first).min(bounds[j].second);
+    }
+    return out;
+  };
+  return view;
+}
+
+ExplainPolicy observation_policy(std::function<Eigen::VectorXd(const Eigen::VectorXd& obs)> act,
+                                 std::vector<std::string> outputs, bool discrete) {
+  ExplainPolicy view;
+  view.outputs = std::move(outputs);
+  view.discrete = discrete;
+  const auto width = static_cast<Eigen::Index>(view.outputs.size());
+  view.evaluate = [act = std::move(act), width](const Eigen::MatrixXd& obs, const Eigen::MatrixXd&) {
+    Eigen::MatrixXd out(obs.rows(), width);
+    for (Eigen::Index r = 0; r < obs.rows(); ++r) out.row(r) = act(obs.row(r).transpose()).transpose();
+    return out;
+  };
+  return view;
+}
+
+ExplainPolicy constant_policy(const rl::EnvSpec& spec) {
+  const std::vector<std::string> names = action_output_names(spec);
+  const bool discrete = spec.action_kind == rl::ActionKind::discrete;
+  Eigen::VectorXd constant(static_cast<Eigen::Index>(names.size()));
+  for (Eigen::Index j = 0; j < constant.size(); ++j) {
+    constant(j) = discrete ? 1.0 / spec.action_count
+                           : 0.5 * (spec.action[static_cast<std::size_t>(j)].low + spec.action[static_cast<std::size_t>(j)].high);
+  }
+  return observation_policy([constant](const Eigen::VectorXd&) { return constant; }, names, discrete);
+}
+
+ExplainerOptions default_explainer_options(const rl::EnvSpec& spec) {
+  ExplainerOptions options;
+  if (spec.action_kind == rl::ActionKind::continuous) {
+    for (const rl::Feature& feature : spec.action) {
+      if (feature.name == "accel") options.event = ActionEvent{"accel", 0.0, true, "braking"};
+    }
+  }
+  return options;
+}
+
+CausalExplainer::CausalExplainer(scm::Scm scm, const rl::EnvSpec& spec, ExplainerOptions options)
+    : scm_(std::move(scm)), spec_(spec), options_(std::move(options)) {
+  if (options_.noise_samples < 1) throw InputError("<explainer>", "noise_samples", "at least 1 noise sample");
+  const std::size_t count = scm_.variables.size();
+  parent_index_.resize(count);
+  for (std::size_t v = 0; v < count; ++v) {
+    const auto found = scm_.mechanisms.find(scm_.variables[v].name);
+    if (found != scm_.mechanisms.end()) parent_index_[v] = parent_columns(scm_, found->second);
+  }
+  // Descendants of the action are what the policy causes, not what it sees: never recomputed.
+  const std::set<std::string> action_names = [&] {
+    const auto names = scm::variables_with_role(scm_, scm::VariableRole::action);
+    return std::set<std::string>(names.begin(), names.end());
+  }();
+  const std::set<std::string> downstream_of_action = scm::descendants(scm_, action_names);
+  const std::vector<int> order = scm::topological_order(scm_);
+
+  // Scales of unbounded variables: their sd in a sample of the SCM, when it can be sampled.
+  Eigen::VectorXd sample_sd = Eigen::VectorXd::Ones(static_cast<Eigen::Index>(count));
+  const bool unbounded = std::any_of(scm_.variables.begin(), scm_.variables.end(), [](const scm::Variable& v) {
+    return v.role == scm::VariableRole::observed && !v.bounds && v.kind == scm::VariableKind::continuous;
+  });
+  const bool samplable = std::all_of(scm_.variables.begin(), scm_.variables.end(), [&](const scm::Variable& v) {
+    const auto found = scm_.mechanisms.find(v.name);
+    return found != scm_.mechanisms.end() && scm::is_evaluable(found->second);
+  });
+  if (unbounded && samplable) {
+    Rng rng(0);
+    const scm::Table table = scm::sample(scm_, 1000, rng);
+    for (Eigen::Index c = 0; c < table.values.cols(); ++c) {
+      const double mean = table.values.col(c).mean();
+      const double sd = std::sqrt((table.values.col(c).array() - mean).square().mean());
+      if (sd > 0.0) sample_sd(c) = sd;
+    }
+  }
+
+  for (std::size_t v = 0; v < count; ++v) {
+    const scm::Variable& variable = scm_.variables[v];
+    if (variable.role != scm::VariableRole::observed) continue;
+    observed_.push_back(static_cast<int>(v));
+    observed_names_.push_back(variable.name);
+    double step = 1.0;  // binary: a flip; categorical: the next category
+    if (variable.kind == scm::VariableKind::continuous) {
+      const double scale = variable.bounds ? variable.bounds->second - variable.bounds->first
+                                           : sample_sd(static_cast<Eigen::Index>(v));
+      step = options_.step_fraction * scale;
+    }
+    steps_.push_back(step);
+    std::set<std::string> below = scm::descendants(scm_, {variable.name});
+    std::vector<int> recompute;
+    bool noisy = false;
+    for (int index : order) {
+      const std::string& name = scm_.variables[static_cast<std::size_t>(index)].name;
+      if (name == variable.name || !below.contains(name) || downstream_of_action.contains(name)) continue;
+      const auto found = scm_.mechanisms.find(name);
+      // A descendant without an evaluable mechanism keeps its value (a partial spec).
+      if (found == scm_.mechanisms.end() || !scm::is_evaluable(found->second)) continue;
+      recompute.push_back(index);
+      noisy = noisy || (!scm::is_additive_noise(found->second) && found->second.noise.type != scm::NoiseType::none);
+    }
+    downstream_.push_back(std::move(recompute));
+    noisy_downstream_.push_back(noisy);
+  }
+  if (observed_.empty()) throw InputError("<scm>", "/variables", "at least one variable with role 'observed'");
+}
+
+Eigen::MatrixXd CausalExplainer::intervene(const Eigen::VectorXd& values, int observed, double value, Rng& rng) {
+  const Eigen::Index draws = noisy_downstream_[static_cast<std::size_t>(observed)] ? options_.noise_samples : 1;
+  Eigen::MatrixXd rows = values.transpose().replicate(draws, 1);
+  rows.col(observed_[static_cast<std::size_t>(observed)]).setConstant(value);
+  const Eigen::MatrixXd factual = values.transpose();
+  for (int index : downstream_[static_cast<std::size_t>(observed)]) {
+    const scm::Mechanism& mechanism = scm_.mechanisms.at(scm_.variables[static_cast<std::size_t>(index)].name);
+    const std::vector<int>& parents = parent_index_[static_cast<std::size_t>(index)];
+    const scm::ParentBatch factual_parents = gather_columns(factual, parents);
+    Eigen::VectorXd noise(draws);
+    if (scm::is_additive_noise(mechanism)) {
+      // Abduction: the noise that reproduces the state's value.
+      noise.setConstant(values(index) - scm::apply_mechanism(mechanism, factual_parents, Eigen::VectorXd::Zero(1))(0));
+    } else if (mechanism.noise.type == scm::NoiseType::none) {
+      noise.setZero();
+    } else {
+      // A threshold's noise is known only up to the side of the threshold the state is on:
+      // draws from the prior restricted to that side (rejection; the last draw after the cap).
+      for (Eigen::Index d = 0; d < draws; ++d) {
+        Eigen::VectorXd draw = scm::sample_noise(mechanism.noise, 1, rng);
+        for (int tries = 1; tries < kAbductionTries &&
+                            scm::apply_mechanism(mechanism, factual_parents, draw)(0) != values(index);
+             ++tries) {
+          draw = scm::sample_noise(mechanism.noise, 1, rng);
+        }
+        noise(d) = draw(0);
+      }
+    }
+    rows.col(index) = scm::apply_mechanism(mechanism, gather_columns(rows, parents), noise);
+  }
+  return rows;
+}
+
+Eigen::MatrixXd CausalExplainer::policy_outputs(const rl::Env& env, const Eigen::MatrixXd& rows,
+                                                const ExplainPolicy& policy) {
+  Eigen::MatrixXd obs;
+  if (policy.reads_observation) {
+    const auto start = Clock::now();
+    obs.resize(rows.rows(), spec_.observation_size());
+    for (Eigen::Index r = 0; r < rows.rows(); ++r) obs.row(r) = env.observe(rows.row(r).transpose()).transpose();
+    timing_.observe_seconds += seconds_since(start);
+  }
+  const auto start = Clock::now();
+  Eigen::MatrixXd out = policy.evaluate(obs, rows);
+  timing_.policy_seconds += seconds_since(start);
+  return out;
+}
+
+double CausalExplainer::neutral_value(int observed) const {
+  const scm::Variable& variable = scm_.variables[static_cast<std::size_t>(observed_[static_cast<std::size_t>(observed)])];
+  if (const auto found = options_.neutral_values.find(variable.name); found != options_.neutral_values.end())
+    return found->second;
+  if (variable.kind == scm::VariableKind::continuous && variable.bounds &&
+      (variable.bounds->first > 0.0 || variable.bounds->second < 0.0))
+    return variable.bounds->first;
+  return 0.0;  // binary/categorical: absent / the first category; continuous: zero
+}
+
+namespace {
+
+/// The intervened value of a variable at `value`: a flip (binary), the next category, or a step
+/// of `step` that stays inside the bounds.
+double stepped_value(const scm::Variable& variable, double value, double step) {
+  if (variable.kind == scm::VariableKind::binary) return std::round(value) > 0.5 ? 0.0 : 1.0;
+  if (variable.bounds && value + step > variable.bounds->second) return value - step;
+  return value + step;
+}
+
+}  // namespace
+
+bool CausalExplainer::reports_event(const ExplainPolicy& policy, int column) const {
+  return options_.event && !policy.discrete && options_.event->action == policy.outputs[static_cast<std::size_t>(column)];
+}
+
+std::string CausalExplainer::quantity_name(const ExplainPolicy& policy, int column) const {
+  const std::string& output = policy.outputs.at(static_cast<std::size_t>(column));
+  if (reports_event(policy, column)) return options_.event->label + " probability";
+  return policy.discrete ? "probability of " + output : output;
+}
+
+double CausalExplainer::reported_quantity(const ExplainPolicy& policy, int column, double mean) const {
+  if (!reports_event(policy, column)) return mean;
+  const double sd = policy.action_sd.size() > column ? policy.action_sd(column) : 0.0;
+  const double margin = options_.event->below ? options_.event->threshold - mean : mean - options_.event->threshold;
+  if (sd <= 0.0) return margin > 0.0 ? 1.0 : 0.0;
+  return normal_cdf(margin / sd);
+}
+
+Counterfactual CausalExplainer::counterfactual(const rl::Env& env, const Eigen::VectorXd& values,
+                                               const ExplainPolicy& policy, const std::string& variable, double value,
+                                               int output, Rng& rng) {
+  const auto found = std::find(observed_names_.begin(), observed_names_.end(), variable);
+  if (found == observed_names_.end())
+    throw InputError("<explainer>", variable, "an observed variable of the SCM");
+  const int observed = static_cast<int>(found - observed_names_.begin());
+  Counterfactual cf;
+  cf.variable = variable;
+  cf.value = values(observed_[static_cast<std::size_t>(observed)]);
+  cf.counterfactual = value;
+  cf.quantity = quantity_name(policy, output);
+  const auto start = Clock::now();
+  Eigen::MatrixXd rows(1, values.size());
+  rows.row(0) = values.transpose();
+  const Eigen::MatrixXd changed = intervene(values, observed, value, rng);
+  rows.conservativeResize(1 + changed.rows(), Eigen::NoChange);
+  rows.bottomRows(changed.rows()) = changed;
+  timing_.interventions_seconds += seconds_since(start);
+  const Eigen::MatrixXd outputs = policy_outputs(env, rows, policy);
+  cf.before = reported_quantity(policy, output, outputs(0, output));
+  std::vector<double> after;
+  for (Eigen::Index r = 1; r < outputs.rows(); ++r) after.push_back(reported_quantity(policy, output, outputs(r, output)));
+  cf.noise_samples = static_cast<int>(after.size());
+  cf.after = std::accumulate(after.begin(), after.end(), 0.0) / static_cast<double>(after.size());
+  cf.after_lo = quantile(after, 0.025);
+  cf.after_hi = quantile(after, 0.975);
+  return cf;
+}
+
+Eigen::MatrixXd CausalExplainer::effects(const rl::Env& env, const Eigen::VectorXd& values,
+                                         const ExplainPolicy& policy, Rng& rng) {
+  Eigen::VectorXd baseline;
+  return measure(env, values, policy, rng, baseline);
+}
+
+Eigen::MatrixXd CausalExplainer::measure(const rl::Env& env, const Eigen::VectorXd& values, const ExplainPolicy& policy,
+                                         Rng& rng, Eigen::VectorXd& baseline) {
+  if (values.size() != static_cast<Eigen::Index>(scm_.variables.size()))
+    throw std::invalid_argument("CausalExplainer: the state has " + std::to_string(values.size()) +
+                                " SCM values, the SCM " + std::to_string(scm_.variables.size()) + " variables");
+  auto start = Clock::now();
+  std::vector<Eigen::MatrixXd> blocks;
+  Eigen::Index total = 1;
+  for (std::size_t o = 0; o < observed_.size(); ++o) {
+    const scm::Variable& variable = scm_.variables[static_cast<std::size_t>(observed_[o])];
+    blocks.push_back(intervene(values, static_cast<int>(o), stepped_value(variable, values(observed_[o]), steps_[o]), rng));
+    total += blocks.back().rows();
+  }
+  Eigen::MatrixXd rows(total, values.size());
+  rows.row(0) = values.transpose();
+  Eigen::Index next = 1;
+  for (const Eigen::MatrixXd& block : blocks) {
+    rows.middleRows(next, block.rows()) = block;
+    next += block.rows();
+  }
+  timing_.interventions_seconds += seconds_since(start);
+
+  const Eigen::MatrixXd outputs = policy_outputs(env, rows, policy);
+  Eigen::MatrixXd effect(static_cast<Eigen::Index>(observed_.size()), outputs.cols());
+  next = 1;
+  for (std::size_t o = 0; o < blocks.size(); ++o) {
+    const Eigen::Index n = blocks[o].rows();
+    effect.row(static_cast<Eigen::Index>(o)) =
+        (outputs.middleRows(next, n).rowwise() - outputs.row(0)).cwiseAbs().colwise().mean();
+    next += n;
+  }
+  baseline = outputs.row(0).transpose();
+  return effect;
+}
+
+Explanation CausalExplainer::explain(const rl::Env& env, const Eigen::VectorXd& values, const ExplainPolicy& policy,
+                                     Rng& rng) {
+  const auto start = Clock::now();
+  Explanation result;
+  result.outputs = policy.outputs;
+  const Eigen::MatrixXd effect = measure(env, values, policy, rng, result.action);
+  for (std::size_t o = 0; o < observed_.size(); ++o) {
+    const int index = observed_[o];
+    const scm::Variable& variable = scm_.variables[static_cast<std::size_t>(index)];
+    result.effects.push_back({variable.name, values(index), stepped_value(variable, values(index), steps_[o]),
+                              effect.row(static_cast<Eigen::Index>(o)).transpose()});
+  }
+  result.beta = effect;
+  for (Eigen::Index j = 0; j < effect.cols(); ++j) {
+    const double norm = effect.col(j).sum();
+    if (norm > 0.0) result.beta.col(j) /= norm;
+  }
+
+  // The explained output: named, the event's, the chosen discrete action, or the largest
+  // effect relative to the dimension's range.
+  const std::string wanted = !options_.explained_action.empty() ? options_.explained_action
+                             : options_.event                  ? options_.event->action
+                                                               : std::string();
+  const auto named = std::find(result.outputs.begin(), result.outputs.end(), wanted);
+  if (!wanted.empty() && named != result.outputs.end()) {
+    result.explained_output = static_cast<int>(named - result.outputs.begin());
+  } else if (policy.discrete) {
+    result.action.maxCoeff(&result.explained_output);
+  } else {
+    Eigen::VectorXd relative = effect.colwise().sum().transpose();
+    for (Eigen::Index j = 0; j < relative.size() && j < static_cast<Eigen::Index>(spec_.action.size()); ++j) {
+      const double range = spec_.action[static_cast<std::size_t>(j)].high - spec_.action[static_cast<std::size_t>(j)].low;
+      if (std::isfinite(range) && range > 0.0) relative(j) /= range;
+    }
+    relative.maxCoeff(&result.explained_output);
+  }
+  const Eigen::Index column = result.explained_output;
+  std::vector<int> ranking(observed_.size());
+  std::iota(ranking.begin(), ranking.end(), 0);
+  std::stable_sort(ranking.begin(), ranking.end(),
+                   [&](int a, int b) { return result.beta(a, column) > result.beta(b, column); });
+  for (int o : ranking) {
+    if (static_cast<int>(result.top_causes.size()) == options_.top_causes || result.beta(o, column) <= 0.0) break;
+    result.top_causes.emplace_back(observed_names_[static_cast<std::size_t>(o)], result.beta(o, column));
+  }
+
+  const std::string& output_name = result.outputs[static_cast<std::size_t>(column)];
+  const bool event = reports_event(policy, static_cast<int>(column));
+  Counterfactual& cf = result.counterfactual;
+  if (!result.top_causes.empty()) {
+    const int top = ranking.front();
+    const double value = values(observed_[static_cast<std::size_t>(top)]);
+    double neutral = neutral_value(top);
+    // A state already at the neutral value has no counterfactual there: use the step instead.
+    if (std::abs(neutral - value) <= 1e-12 * std::max(1.0, std::abs(value)))
+      neutral = stepped_value(scm_.variables[static_cast<std::size_t>(observed_[static_cast<std::size_t>(top)])], value,
+                              steps_[static_cast<std::size_t>(top)]);
+    cf = counterfactual(env, values, policy, observed_names_[static_cast<std::size_t>(top)], neutral,
+                        static_cast<int>(column), rng);
+  } else {
+    cf.quantity = quantity_name(policy, static_cast<int>(column));
+    cf.before = cf.after = cf.after_lo = cf.after_hi = reported_quantity(policy, static_cast<int>(column), result.action(column));
+  }
+
+  // The sentence, in the paper's style.
+  const bool probability = event || policy.discrete;
+  const auto show = [&](double q) { return probability ? format_percent(q) : sentence_number(q); };
+  std::string sentence = event ? options_.event->label : output_name + " = " + sentence_number(result.action(column));
+  if (result.top_causes.empty()) {
+    sentence += ": no observed variable changes it";
+  } else {
+    sentence += event ? " triggered by " : " driven by ";
+    for (std::size_t k = 0; k < result.top_causes.size(); ++k) {
+      if (k > 0) sentence += ", ";
+      sentence += result.top_causes[k].first + " (β=" + format_beta(result.top_causes[k].second) + ")";
+    }
+    const double tolerance = probability ? 0.005 : 1e-3 * std::max(1.0, std::abs(cf.before));
+    const std::string change = cf.after > cf.before + tolerance   ? "would rise from " + show(cf.before) + " to " + show(cf.after)
+                               : cf.after < cf.before - tolerance ? "would fall from " + show(cf.before) + " to " + show(cf.after)
+                                                                  : "would stay at " + show(cf.before);
+    sentence += "; counterfactual: if " + cf.variable + " were " + sentence_number(cf.counterfactual) + ", " +
+                cf.quantity + " " + change;
+    if (cf.noise_samples > 1) sentence += " (95% interval " + show(cf.after_lo) + "–" + show(cf.after_hi) + ")";
+  }
+  result.sentence = sentence;
+  result.seconds = seconds_since(start);
+  ++timing_.explanations;
+  return result;
+}
+
+nlohmann::json explanation_to_json(const Explanation& explanation) {
+  using nlohmann::json;
+  json effects = json::array();
+  for (std::size_t o = 0; o < explanation.effects.size(); ++o) {
+    const VariableEffect& e = explanation.effects[o];
+    json change = json::object(), beta = json::object();
+    for (std::size_t j = 0; j < explanation.outputs.size(); ++j) {
+      change[explanation.outputs[j]] = e.change(static_cast<Eigen::Index>(j));
+      beta[explanation.outputs[j]] = explanation.beta(static_cast<Eigen::Index>(o), static_cast<Eigen::Index>(j));
+    }
+    effects.push_back({{"variable", e.variable}, {"value", e.value}, {"intervened", e.intervened},
+                       {"change", change}, {"beta", beta}});
+  }
+  json action = json::object();
+  for (std::size_t j = 0; j < explanation.outputs.size(); ++j)
+    action[explanation.outputs[j]] = explanation.action(static_cast<Eigen::Index>(j));
+  json causes = json::array();
+  for (const auto& [variable, beta] : explanation.top_causes) causes.push_back({{"variable", variable}, {"beta", beta}});
+  const Counterfactual& cf = explanation.counterfactual;
+  return {{"action", action},
+          {"explained_action", explanation.outputs[static_cast<std::size_t>(explanation.explained_output)]},
+          {"top_causes", causes},
+          {"effects", effects},
+          {"counterfactual",
+           {{"variable", cf.variable}, {"value", cf.value}, {"counterfactual", cf.counterfactual},
+            {"quantity", cf.quantity}, {"before", cf.before}, {"after", cf.after},
+            {"after_ci95", {cf.after_lo, cf.after_hi}}, {"noise_samples", cf.noise_samples}}},
+          {"sentence", explanation.sentence},
+          {"seconds", explanation.seconds}};
+}
+
+}  // namespace cpo::explain

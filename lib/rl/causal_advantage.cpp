@@ -1,0 +1,294 @@
+#include "rl/causal_advantage.hpp"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <set>
+#include <stdexcept>
+
+#include "core/error.hpp"
+#include "scm/fit.hpp"
+#include "scm/graph.hpp"
+#include "scm/simulate.hpp"
+
+namespace cpo::rl {
+
+namespace {
+
+/// What CleanRL adds to the sd when it normalizes advantages.
+constexpr double kNormalizeEpsilon = 1e-8;
+
+/// The SCM named by a source string (the graph only for learned sources).
+scm::Scm resolve_scm(const std::string& source, const Env& env, const std::string& file, const std::string& pointer,
+                     bool& learned) {
+  const std::string where = pointer + "/scm";
+  const auto env_scm = [&] {
+    const std::optional<json> spec = env.ground_truth_scm();
+    if (!spec) throw InputError(file, where, "an SCM file (expert:FILE or learned:FILE): env '" + env.spec().name +
+                                                 "' has no ground-truth SCM");
+    return scm::load_scm(*spec, "<ground truth of " + env.spec().name + ">");
+  };
+  learned = source == "learned" || source.starts_with("learned:");
+  if (source == "ground_truth" || source == "learned") return env_scm();
+  if (source.starts_with("expert:")) return scm::load_scm_file(source.substr(7));
+  if (source.starts_with("learned:")) return scm::load_scm_file(source.substr(8));
+  throw InputError(file, where, "ground_truth, expert:FILE, learned or learned:FILE (got \"" + source + "\")");
+}
+
+double mean_of(const Eigen::VectorXd& v) { return v.size() > 0 ? v.mean() : 0.0; }
+
+double sd_of(const Eigen::VectorXd& v) {
+  if (v.size() == 0) return 0.0;
+  return std::sqrt((v.array() - v.mean()).square().mean());
+}
+
+}  // namespace
+
+void declare_cpo_section(ConfigSchema& schema) {
+  schema.section("/cpo", "CPO: the causal advantage A = A_GAE + λ·Φ (docs/cfs.md)");
+  schema.number("/cpo/lambda", 0.0, "weight λ of the normalized causal term Φ (1; 0 = PPO exactly)").at_least(0.0);
+  schema.integer("/cpo/k_samples", 8, "noise draws K per interventional expectation (1)").at_least(1);
+  schema.choice("/cpo/observational", {"kernel", "policy"}, "kernel",
+                "estimator of E_obs[R | A = a_t]: kernel regression over the batch, or A ~ π(·|s_t)");
+  schema.integer("/cpo/policy_samples", 4, "actions drawn per state by the policy estimator (1)").at_least(1);
+  schema.string("/cpo/scm", "ground_truth", "SCM source: ground_truth, expert:FILE, learned or learned:FILE");
+  schema.integer("/cpo/refit_every", 10, "learned SCM: updates between refits of its mechanisms (1)").at_least(1);
+}
+
+std::shared_ptr<CausalAdvantage> CausalAdvantage::from_experiment(const ExperimentConfig& config) {
+  return std::make_shared<CausalAdvantage>(parse_cpo_section(config.resolved, config.file), *make_experiment_env(config),
+                                           config.file);
+}
+
+CausalAdvantageConfig parse_cpo_section(const json& resolved, const std::string& file) {
+  const json& section = resolved.at("cpo");
+  CausalAdvantageConfig config;
+  config.lambda = section.at("lambda").get<double>();
+  config.k_samples = section.at("k_samples").get<int>();
+  config.observational = parse_observational(section.at("observational").get<std::string>(), file, "/cpo/observational");
+  config.policy_samples = section.at("policy_samples").get<int>();
+  config.scm = section.at("scm").get<std::string>();
+  config.refit_every = section.at("refit_every").get<int>();
+  config.seed = resolved.at("train").at("seed").get<std::uint64_t>();
+  return config;
+}
+
+ObservationalEstimator parse_observational(const std::string& name, const std::string& file,
+                                           const std::string& pointer) {
+  if (name == "kernel") return ObservationalEstimator::kernel;
+  if (name == "policy") return ObservationalEstimator::policy;
+  throw InputError(file, pointer, "one of: kernel, policy (got \"" + name + "\")");
+}
+
+Eigen::VectorXd silverman_bandwidth(const Eigen::MatrixXd& points) {
+  const auto n = static_cast<double>(points.rows());
+  const auto d = static_cast<double>(points.cols());
+  const double factor = std::pow(4.0 / ((d + 2.0) * std::max(n, 1.0)), 1.0 / (d + 4.0));
+  Eigen::VectorXd bandwidth(points.cols());
+  for (Eigen::Index j = 0; j < points.cols(); ++j) {
+    const double sd = sd_of(points.col(j));
+    bandwidth(j) = sd > 0.0 ? sd * factor : 1.0;
+  }
+  return bandwidth;
+}
+
+Eigen::VectorXd kernel_regression(const Eigen::MatrixXd& points, const Eigen::VectorXd& outcomes,
+                                  const Eigen::VectorXd& bandwidth, bool discrete) {
+  const Eigen::Index n = points.rows();
+  Eigen::VectorXd estimate(n);
+  if (discrete) {
+    for (Eigen::Index t = 0; t < n; ++t) {
+      double sum = 0.0, count = 0.0;
+      for (Eigen::Index s = 0; s < n; ++s) {
+        if (points.row(s) == points.row(t)) {
+          sum += outcomes(s);
+          count += 1.0;
+        }
+      }
+      estimate(t) = sum / count;
+    }
+    return estimate;
+  }
+  const Eigen::MatrixXd scaled = points * bandwidth.cwiseInverse().asDiagonal();
+  const Eigen::VectorXd squared_norms = scaled.rowwise().squaredNorm();
+  // Blocks of rows at a time: ‖x_t − x_s‖² = ‖x_t‖² + ‖x_s‖² − 2 x_t·x_s (in bandwidth units)
+  // by one matrix product, then one vectorized exp, without an n x n matrix in memory.
+  constexpr Eigen::Index kBlock = 256;
+  for (Eigen::Index first = 0; first < n; first += kBlock) {
+    const Eigen::Index rows = std::min(kBlock, n - first);
+    Eigen::MatrixXd weights = -2.0 * scaled.middleRows(first, rows) * scaled.transpose();
+    weights.colwise() += squared_norms.segment(first, rows);
+    weights.rowwise() += squared_norms.transpose();
+    weights = (-0.5 * weights.array().max(0.0)).exp().matrix();
+    estimate.segment(first, rows) = (weights * outcomes).cwiseQuotient(weights.rowwise().sum());
+  }
+  return estimate;
+}
+
+CausalAdvantage::CausalAdvantage(const CausalAdvantageConfig& config, const Env& env, const std::string& file,
+                                 const std::string& pointer)
+    : config_(config), spec_(env.spec()), rng_(Rng::stream(config.seed, 0xca05a1)) {
+  if (config_.lambda < 0.0) throw InputError(file, pointer + "/lambda", "a number >= 0");
+  if (config_.k_samples < 1) throw InputError(file, pointer + "/k_samples", "an integer >= 1");
+  if (config_.policy_samples < 1) throw InputError(file, pointer + "/policy_samples", "an integer >= 1");
+  if (config_.refit_every < 1) throw InputError(file, pointer + "/refit_every", "an integer >= 1");
+  scm_ = resolve_scm(config_.scm, env, file, pointer, learned_);
+  if (learned_) {
+    scm_.mechanisms.clear();  // nothing is known about the mechanisms until the first fit
+    graph_ = scm_;
+  }
+  const std::string scm_file = "<scm of " + pointer + "/scm>";
+  const std::vector<std::string> actions = scm::require_role(scm_, scm::VariableRole::action, scm_file);
+  reward_ = scm::require_role(scm_, scm::VariableRole::reward, scm_file).front();
+  for (const Feature& feature : spec_.action) {
+    const std::string& name = feature.scm_variable.empty() ? feature.name : feature.scm_variable;
+    const int index = scm::variable_index(scm_, name);
+    if (index < 0 || scm_.variables[static_cast<std::size_t>(index)].role != scm::VariableRole::action)
+      throw InputError(file, pointer + "/scm", "an SCM with an action variable '" + name + "' (the env's action)");
+    action_columns_.push_back(index);
+  }
+  const std::set<std::string> downstream = scm::descendants(scm_, std::set<std::string>(actions.begin(), actions.end()));
+  if (!downstream.contains(reward_) || std::find(actions.begin(), actions.end(), reward_) != actions.end())
+    throw InputError(file, pointer + "/scm", "an SCM whose reward '" + reward_ + "' is caused by the action");
+  for (const std::string& name : downstream)
+    if (std::find(actions.begin(), actions.end(), name) == actions.end()) downstream_.push_back(name);
+  for (std::size_t v = 0; v < scm_.variables.size(); ++v) {
+    if (downstream.contains(scm_.variables[v].name)) continue;
+    context_columns_.push_back(static_cast<int>(v));
+    context_names_.push_back(scm_.variables[v].name);
+  }
+  if (!learned_) {
+    for (const std::string& name : downstream) {
+      if (std::find(actions.begin(), actions.end(), name) != actions.end()) continue;
+      const auto found = scm_.mechanisms.find(name);
+      if (found == scm_.mechanisms.end() || !scm::is_evaluable(found->second))
+        throw InputError(file, pointer + "/scm", "a mechanism for '" + name + "' (it lies between the action and the reward)");
+    }
+  }
+}
+
+Eigen::MatrixXd CausalAdvantage::scm_actions(const Eigen::MatrixXd& actions) const {
+  Eigen::MatrixXd out = actions;
+  if (spec_.action_kind == ActionKind::continuous) {
+    for (Eigen::Index j = 0; j < out.cols(); ++j) {
+      const Feature& feature = spec_.action[static_cast<std::size_t>(j)];
+      out.col(j) = out.col(j).array().max(feature.low).min(feature.high);  // what the env executes
+    }
+  }
+  return out;
+}
+
+Eigen::VectorXd CausalAdvantage::interventional(const Eigen::MatrixXd& scm_values, const Eigen::MatrixXd& actions) {
+  scm::Table context;
+  context.columns = context_names_;
+  context.values.resize(scm_values.rows(), static_cast<Eigen::Index>(context_columns_.size()));
+  for (std::size_t k = 0; k < context_columns_.size(); ++k)
+    context.values.col(static_cast<Eigen::Index>(k)) = scm_values.col(context_columns_[k]);
+  std::vector<scm::Intervention> interventions;
+  for (std::size_t j = 0; j < action_columns_.size(); ++j) {
+    interventions.push_back({scm_.variables[static_cast<std::size_t>(action_columns_[j])].name,
+                             scm::InterventionKind::hard, actions.col(static_cast<Eigen::Index>(j))});
+  }
+  return scm::expected_outcome(scm_, context, interventions, reward_, noise_samples(), rng_);
+}
+
+int CausalAdvantage::noise_samples() const {
+  // Between the action and R only the descendants of the action are simulated; when none of
+  // them has noise, every draw gives the same value and one is exact.
+  const bool deterministic = std::all_of(downstream_.begin(), downstream_.end(), [&](const std::string& name) {
+    const auto found = scm_.mechanisms.find(name);
+    return found != scm_.mechanisms.end() && found->second.noise.type == scm::NoiseType::none;
+  });
+  return deterministic ? 1 : config_.k_samples;
+}
+
+void CausalAdvantage::refit(const Eigen::MatrixXd& scm_values) {
+  scm::Table data;
+  for (const scm::Variable& variable : graph_.variables) data.columns.push_back(variable.name);
+  data.values = scm_values;
+  scm::FitOptions options;
+  options.seed = config_.seed + static_cast<std::uint64_t>(updates_);
+  scm_ = scm::fit(graph_, data, options, "<rollout scm_values>").scm;
+  fitted_ = true;
+}
+
+CausalTerms CausalAdvantage::causal_terms(const RolloutBuffer& rollout) {
+  if (rollout.scm_values.cols() != static_cast<Eigen::Index>(scm_.variables.size()))
+    throw InputError("<rollout>", "scm_values", "one column per SCM variable (" + std::to_string(scm_.variables.size()) +
+                                                    "), got " + std::to_string(rollout.scm_values.cols()));
+  if (learned_ && (!fitted_ || updates_ % config_.refit_every == 0)) refit(rollout.scm_values);
+  ++updates_;
+  const Eigen::MatrixXd actions = scm_actions(rollout.actions);
+  CausalTerms terms;
+  terms.interventional = interventional(rollout.scm_values, actions);
+  if (config_.observational == ObservationalEstimator::kernel) {
+    terms.observational = kernel_regression(actions, terms.interventional, silverman_bandwidth(actions),
+                                            spec_.action_kind == ActionKind::discrete);
+  } else {
+    if (policy_ == nullptr) throw std::logic_error("CausalAdvantage: the policy estimator needs attach_policy()");
+    Eigen::MatrixXd starts(rollout.num_steps * rollout.num_envs, 1);
+    for (Eigen::Index t = 0; t < rollout.num_steps; ++t)
+      for (Eigen::Index i = 0; i < rollout.num_envs; ++i) starts(rollout.row(t, i), 0) = rollout.episode_starts(t, i);
+    terms.observational = Eigen::VectorXd::Zero(actions.rows());
+    PolicyOutput sampled;
+    for (int m = 0; m < config_.policy_samples; ++m) {
+      std::vector<Eigen::MatrixXd> hidden = rollout.hidden;
+      policy_->act(rollout.obs, hidden, starts, &rng_, sampled);
+      terms.observational += interventional(rollout.scm_values, scm_actions(sampled.actions));
+    }
+    terms.observational /= config_.policy_samples;
+  }
+  terms.phi = terms.interventional - terms.observational;
+  return terms;
+}
+
+void CausalAdvantage::correct_advantages(RolloutBuffer& rollout, VectorEnv&, MetricsRow& metrics) {
+  if (config_.lambda == 0.0) return;  // PPO exactly: no draws, no logs, no changes
+  const auto start = std::chrono::steady_clock::now();
+  const CausalTerms terms = causal_terms(rollout);
+  const double mean = mean_of(terms.phi), sd = sd_of(terms.phi);
+  for (Eigen::Index t = 0; t < rollout.num_steps; ++t) {
+    for (Eigen::Index i = 0; i < rollout.num_envs; ++i) {
+      const double normalized = (terms.phi(rollout.row(t, i)) - mean) / (sd + kNormalizeEpsilon);
+      rollout.advantages(t, i) += config_.lambda * normalized;
+    }
+  }
+  metrics.emplace_back("causal/phi_mean", mean);
+  metrics.emplace_back("causal/phi_sd", sd);
+  metrics.emplace_back("causal/interventional_mean", mean_of(terms.interventional));
+  metrics.emplace_back("causal/observational_mean", mean_of(terms.observational));
+  metrics.emplace_back("causal/seconds",
+                       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+}
+
+void CausalAdvantage::save_state(nn::TensorArchive& archive) const {
+  if (config_.lambda == 0.0) return;  // a λ = 0 checkpoint is a PPO checkpoint
+  const Rng::State state = rng_.state();
+  json saved = {{"rng", {{"s", state.s}, {"spare", state.spare}, {"has_spare", state.has_spare}}},
+                {"updates", updates_}};
+  if (learned_ && fitted_) saved["learned_scm"] = scm::scm_to_json(scm_);
+  archive.meta["cpo"] = saved;
+}
+
+void CausalAdvantage::load_state(const nn::TensorArchive& archive, const std::string& source) {
+  if (config_.lambda == 0.0) return;
+  if (!archive.meta.contains("cpo")) throw InputError(source, "cpo", "the causal advantage's state (a CPO checkpoint)");
+  const json& saved = archive.meta["cpo"];
+  try {
+    Rng::State state;
+    state.s = saved.at("rng").at("s").get<std::array<std::uint64_t, 4>>();
+    state.spare = saved.at("rng").at("spare").get<double>();
+    state.has_spare = saved.at("rng").at("has_spare").get<bool>();
+    rng_.set_state(state);
+    updates_ = saved.at("updates").get<std::int64_t>();
+  } catch (const json::exception& error) {
+    throw InputError(source, "cpo", std::string("a valid causal-advantage state (") + error.what() + ")");
+  }
+  if (learned_ && saved.contains("learned_scm")) {
+    scm_ = scm::load_scm(saved["learned_scm"], source);
+    fitted_ = true;
+  }
+}
+
+}  // namespace cpo::rl

@@ -1,0 +1,119 @@
+#pragma once
+/// The causal advantage of CPO (DESIGN.md §3, docs/cfs.md "The causal advantage"):
+///   A_causal = A_GAE + λ · Φ,  Φ(s_t, a_t) = E[R | do(A = a_t), C = c_t] − E_obs[R | A = a_t]
+/// with C the SCM's non-descendants of the action variables (their values at t are the rollout's
+/// stored scm_values), the interventional term by batched SCM simulation over K noise samples,
+/// and the observational term by Nadaraya–Watson kernel regression over the rollout batch in
+/// action space (default) or under A ~ π(·|s_t) (`policy`). Φ is normalized over the batch
+/// (zero mean, unit sd) before it is added. λ = 0 does nothing at all (PPO bit for bit).
+#include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/config.hpp"
+#include "core/rng.hpp"
+#include "rl/ppo.hpp"
+#include "scm/scm.hpp"
+
+namespace cpo::rl {
+
+enum class ObservationalEstimator {
+  kernel,  ///< Nadaraya–Watson over the batch's (action, outcome) pairs
+  policy,  ///< E over actions sampled from the current policy at the same state
+};
+
+struct CausalAdvantageConfig {
+  double lambda = 0.0;          ///< weight of Φ (0: plain PPO)
+  int k_samples = 8;            ///< noise draws per interventional expectation
+  ObservationalEstimator observational = ObservationalEstimator::kernel;
+  int policy_samples = 4;       ///< actions drawn per state by the `policy` estimator
+  /// `ground_truth` (the env's SCM), `expert:FILE` (a spec JSON), `learned` (the env's graph,
+  /// mechanisms fit on rollouts) or `learned:FILE` (the graph of a spec).
+  std::string scm = "ground_truth";
+  int refit_every = 10;         ///< learned: updates between refits (the first rollout fits)
+  std::uint64_t seed = 1;       ///< the correction's own noise stream (never the trainer's)
+};
+
+/// Declares the /cpo section (lambda, k_samples, observational, policy_samples, scm,
+/// refit_every) in `schema`, after declare_ppo_experiment (ppo_experiment_schema() does).
+/// /cpo/lambda defaults to 0, so a PPO config read with this schema stays PPO.
+void declare_cpo_section(ConfigSchema& schema);
+/// The typed /cpo section of a resolved config (seed = /train/seed); `file` names errors.
+CausalAdvantageConfig parse_cpo_section(const json& resolved, const std::string& file);
+
+/// Parses an `observational` name ("kernel" | "policy"); InputError(file, pointer, ...) otherwise.
+ObservationalEstimator parse_observational(const std::string& name, const std::string& file,
+                                           const std::string& pointer);
+
+/// Silverman's rule of thumb per column: h = σ · (4 / ((d + 2) n))^(1 / (d + 4)) for n samples
+/// of d dimensions (σ the column's sd; a constant column gets h = 1 so that it weighs equally).
+Eigen::VectorXd silverman_bandwidth(const Eigen::MatrixXd& points);
+
+/// Nadaraya–Watson estimate at every row of `points` of E[outcome | point], from the same rows:
+/// Σ_s K(p_t − p_s) y_s / Σ_s K(p_t − p_s) with a product Gaussian kernel of `bandwidth`;
+/// `discrete` actions use the exact-match kernel (the mean outcome of the same action).
+Eigen::VectorXd kernel_regression(const Eigen::MatrixXd& points, const Eigen::VectorXd& outcomes,
+                                  const Eigen::VectorXd& bandwidth, bool discrete);
+
+/// Φ and its parts for one batch (one entry per transition, row order t·N + i).
+struct CausalTerms {
+  Eigen::VectorXd interventional;  ///< E[R | do(A = a_t), C = c_t]
+  Eigen::VectorXd observational;   ///< E_obs[R | A = a_t]
+  Eigen::VectorXd phi;             ///< interventional − observational (before normalization)
+};
+
+class CausalAdvantage final : public AdvantageCorrection {
+ public:
+  /// Resolves the SCM source against `env` (ground truth, expert file, or the graph to learn)
+  /// and checks it: an action and a reward variable, an SCM variable for every action feature.
+  /// `file`/`pointer` locate config errors (InputError).
+  CausalAdvantage(const CausalAdvantageConfig& config, const Env& env, const std::string& file = "<config>",
+                  const std::string& pointer = "/cpo");
+  /// The correction a CPO experiment config asks for (its /cpo section, on its env).
+  static std::shared_ptr<CausalAdvantage> from_experiment(const ExperimentConfig& config);
+
+  /// The `policy` estimator samples actions from `policy` (not owned); needed before the first
+  /// correction when observational == policy.
+  void attach_policy(ActorCritic* policy) { policy_ = policy; }
+
+  /// A += λ · normalize(Φ), logging causal/phi_mean, causal/phi_sd (before normalization),
+  /// causal/interventional_mean, causal/observational_mean and causal/seconds. λ = 0: nothing.
+  void correct_advantages(RolloutBuffer& rollout, VectorEnv& envs, MetricsRow& metrics) override;
+
+  /// Φ's parts for a rollout (refits a learned SCM when due).
+  CausalTerms causal_terms(const RolloutBuffer& rollout);
+
+  const scm::Scm& scm() const { return scm_; }
+  /// The context variables C (non-descendants of the action), in SCM order.
+  const std::vector<std::string>& context_variables() const { return context_names_; }
+
+  void save_state(nn::TensorArchive& archive) const override;
+  void load_state(const nn::TensorArchive& archive, const std::string& source) override;
+
+ private:
+  /// The action values the SCM sees for the rollout's actions (clipped to the spec's bounds).
+  Eigen::MatrixXd scm_actions(const Eigen::MatrixXd& actions) const;
+  Eigen::VectorXd interventional(const Eigen::MatrixXd& scm_values, const Eigen::MatrixXd& actions);
+  void refit(const Eigen::MatrixXd& scm_values);
+  /// K, or 1 when every variable the interventional term simulates is noise-free (exact).
+  int noise_samples() const;
+
+  CausalAdvantageConfig config_;
+  EnvSpec spec_;
+  scm::Scm scm_;
+  scm::Scm graph_;             // learned: the graph the mechanisms are fit for
+  bool learned_ = false;
+  bool fitted_ = false;
+  std::int64_t updates_ = 0;
+  std::vector<int> action_columns_;   // SCM index of each action feature
+  std::vector<int> context_columns_;  // SCM indices of C
+  std::vector<std::string> context_names_;
+  std::vector<std::string> downstream_;  // descendants of the action (the simulated variables)
+  std::string reward_;
+  ActorCritic* policy_ = nullptr;
+  Rng rng_;
+};
+
+}  // namespace cpo::rl

@@ -1,0 +1,52 @@
+/// The training-time overhead of CPO's causal term (issue 6: paper +20.2%, goal <= +10%):
+/// PPO and CPO iterations side by side on the driving config (configs/driving_ppo.json's
+/// hyper-parameters: 8 envs x 256 steps, 10 epochs of 8 minibatches, 128x128 MLP), with the
+/// causal term's own seconds as a counter. Named so that it links cpo::cpo.
+#include <benchmark/benchmark.h>
+
+#include <memory>
+
+#include "rl/causal_advantage.hpp"
+#include "rl/ppo.hpp"
+
+namespace {
+
+using namespace cpo;
+
+rl::ExperimentConfig driving_config() {
+  const json user = {
+      {"env", {{"name", "driving"}, {"condition", "train"}}},
+      {"train", {{"total_steps", 1000000}, {"num_envs", 8}, {"seed", 1}}},
+      {"ppo", {{"learning_rate", 3e-4}, {"num_steps", 256}, {"num_minibatches", 8}, {"update_epochs", 10},
+               {"ent_coef", 0.0}, {"norm_obs", true}, {"norm_reward", true}}},
+      {"policy", {{"hidden", {128, 128}}, {"init_log_std", -0.5}}}};
+  return rl::parse_experiment(rl::ppo_experiment_schema().resolve(user, "bench"), "bench");
+}
+
+/// Times iterate() of a trainer with (`lambda` > 0) or without the causal advantage.
+void run_iterations(benchmark::State& state, double lambda) {
+  const rl::ExperimentConfig config = driving_config();
+  std::shared_ptr<rl::CausalAdvantage> correction;
+  if (lambda > 0.0) {
+    rl::CausalAdvantageConfig cpo;
+    cpo.lambda = lambda;
+    correction = std::make_shared<rl::CausalAdvantage>(cpo, *rl::make_experiment_env(config));
+  }
+  rl::PpoTrainer trainer(config, nullptr, correction);
+  double causal_seconds = 0.0;
+  for (auto _ : state) {
+    for (const auto& [key, value] : trainer.iterate())
+      if (key == "causal/seconds") causal_seconds += value;
+  }
+  state.counters["causal_s_per_iteration"] = causal_seconds / static_cast<double>(state.iterations());
+  state.counters["steps_per_iteration"] = static_cast<double>(config.batch_size());
+}
+
+void BM_PpoIteration(benchmark::State& state) { run_iterations(state, 0.0); }
+void BM_CpoIteration(benchmark::State& state) { run_iterations(state, 0.5); }
+BENCHMARK(BM_PpoIteration)->Unit(benchmark::kMillisecond)->Iterations(4);
+BENCHMARK(BM_CpoIteration)->Unit(benchmark::kMillisecond)->Iterations(4);
+
+}  // namespace
+
+BENCHMARK_MAIN();

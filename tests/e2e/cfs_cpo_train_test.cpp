@@ -1,0 +1,107 @@
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <unistd.h>
+
+#include "core/json.hpp"
+
+namespace {
+
+using cpo::json;
+namespace fs = std::filesystem;
+
+struct Result {
+  int exit_code = -1;
+  std::string out;
+};
+
+Result run(const std::string& arguments) {
+  const std::string command = std::string(CPO_BIN_DIR) + "/" + arguments + " 2>/dev/null";
+  Result result;
+  FILE* pipe = popen(command.c_str(), "r");
+  if (pipe == nullptr) return result;
+  std::array<char, 4096> buffer{};
+  while (std::fgets(buffer.data(), buffer.size(), pipe) != nullptr) result.out += buffer.data();
+  const int status = pclose(pipe);
+  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return result;
+}
+
+fs::path scratch(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("cpo_e2e_cpo_" + std::to_string(::getpid())) / name;
+  fs::remove_all(dir);
+  return dir;
+}
+
+/// "final" metrics of a cpo-train --json result without the wall-clock ones.
+json final_metrics(const std::string& out) {
+  json final = json::parse(out)["final"];
+  final.erase("charts/sps");
+  final.erase("causal/seconds");
+  return final;
+}
+
+const std::string kCpoConfig = std::string(CPO_SOURCE_DIR) + "/configs/driving_cpo.json";
+const std::string kShort = " --set /train/total_steps=4096 --set /train/num_envs=4 --set /ppo/num_steps=256 --log-level warn --json";
+
+TEST(CfsCpoTrain, LogsTheCausalTermAndResumesBitIdentically) {
+  const fs::path whole = scratch("whole"), parts = scratch("parts");
+  const Result a = run("cpo-train --config " + kCpoConfig + kShort + " --out " + whole.string());
+  ASSERT_EQ(a.exit_code, 0);
+  const json metrics = final_metrics(a.out);
+  ASSERT_TRUE(metrics.contains("causal/phi_sd"));
+  EXPECT_GT(metrics["causal/phi_sd"].get<double>(), 0.0);
+  ASSERT_EQ(run("cpo-train --config " + kCpoConfig + kShort + " --stop-after 2048 --out " + parts.string()).exit_code, 0);
+  const Result resumed = run("cpo-train --resume " + parts.string() + " --json");
+  ASSERT_EQ(resumed.exit_code, 0);
+  EXPECT_EQ(final_metrics(resumed.out), metrics);
+
+  // cpo-eval --explain: one trace line per decision, CFS in the report.
+  const Result eval = run("cpo-eval --run " + whole.string() + " --episodes 2 --explain --json");
+  ASSERT_EQ(eval.exit_code, 0);
+  const json report = json::parse(eval.out);
+  ASSERT_TRUE(report.contains("cfs"));
+  EXPECT_LT(report["cfs"].get<double>(), 1.0);
+  std::ifstream traces(whole / "traces.jsonl");
+  std::string line;
+  int decisions = 0;
+  while (std::getline(traces, line)) {
+    const json trace = json::parse(line);
+    EXPECT_TRUE(trace.contains("sentence"));
+    EXPECT_TRUE(trace.contains("counterfactual"));
+    ++decisions;
+  }
+  EXPECT_NEAR(decisions, 2 * report["episode_length"]["mean"].get<double>(), 1e-9);
+  fs::remove_all(whole.parent_path());
+}
+
+TEST(CfsCpoTrain, EvalReportsCfsOfTheEnvsControllers) {
+  const Result reference = run("cpo-eval --env driving --policy reference --episodes 2 --json");
+  ASSERT_EQ(reference.exit_code, 0);
+  EXPECT_NEAR(json::parse(reference.out)["cfs"].get<double>(), 1.0, 1e-9);
+  const Result random = run("cpo-eval --env driving --policy random --episodes 2 --json");
+  ASSERT_EQ(random.exit_code, 0);
+  EXPECT_NEAR(json::parse(random.out)["cfs"].get<double>(), 0.0, 1e-12);
+  EXPECT_EQ(run("cpo-eval --env driving --policy random --explain").exit_code, 2);
+}
+
+TEST(CfsCpoTrain, LambdaZeroIsThePpoRun) {
+  const fs::path ppo = scratch("ppo"), zero = scratch("zero");
+  const Result a = run("cpo-train --config " + std::string(CPO_SOURCE_DIR) + "/configs/driving_ppo.json" + kShort +
+                       " --out " + ppo.string());
+  const Result b = run("cpo-train --config " + kCpoConfig + kShort + " --set /cpo/lambda=0 --out " + zero.string());
+  ASSERT_EQ(a.exit_code, 0);
+  ASSERT_EQ(b.exit_code, 0);
+  EXPECT_EQ(final_metrics(a.out), final_metrics(b.out));
+  EXPECT_FALSE(final_metrics(b.out).contains("causal/phi_sd"));
+  EXPECT_EQ(run("cpo-train --config " + kCpoConfig + " --set /cpo/lambda=-1").exit_code, 2);
+  EXPECT_EQ(run("cpo-train --config " + kCpoConfig + " --set /cpo/scm=oracle --set /train/total_steps=1024").exit_code, 2);
+  fs::remove_all(ppo.parent_path());
+}
+
+}  // namespace
