@@ -9,28 +9,15 @@
 #include <unistd.h>
 
 #include "core/json.hpp"
+#include "run_binary.hpp"
 
 namespace {
 
 using cpo::json;
 namespace fs = std::filesystem;
 
-struct Result {
-  int exit_code = -1;
-  std::string out;
-};
-
-Result run(const std::string& arguments) {
-  const std::string command = std::string(CPO_BIN_DIR) + "/" + arguments + " 2>/dev/null";
-  Result result;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (pipe == nullptr) return result;
-  std::array<char, 4096> buffer{};
-  while (std::fgets(buffer.data(), buffer.size(), pipe) != nullptr) result.out += buffer.data();
-  const int status = pclose(pipe);
-  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return result;
-}
+using Result = cpo::e2e::BinaryRun;
+constexpr auto& run = cpo::e2e::run_binary;
 
 fs::path scratch(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / ("cpo_e2e_cpo_" + std::to_string(::getpid())) / name;

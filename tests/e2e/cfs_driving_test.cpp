@@ -10,6 +10,7 @@
 #include <string>
 
 #include "core/json.hpp"
+#include "run_binary.hpp"
 #include "explain/attribution.hpp"
 #include "explain/explainer.hpp"
 #include "scm/scm.hpp"
@@ -19,23 +20,8 @@ namespace {
 
 using cpo::json;
 
-struct Result {
-  int exit_code = -1;
-  std::string out;
-};
-
-/// Runs a cpo binary with `arguments`, capturing stdout (stderr is discarded).
-Result run(const std::string& arguments) {
-  const std::string command = std::string(CPO_BIN_DIR) + "/" + arguments + " 2>/dev/null";
-  Result result;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (pipe == nullptr) return result;
-  std::array<char, 4096> buffer{};
-  while (std::fgets(buffer.data(), buffer.size(), pipe) != nullptr) result.out += buffer.data();
-  const int status = pclose(pipe);
-  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return result;
-}
+using Result = cpo::e2e::BinaryRun;
+constexpr auto& run = cpo::e2e::run_binary;
 
 TEST(CfsDriving, ReferenceControllerScoresOne) {
   const Result r = run("cpo-cfs --env driving --policy reference --episodes 1 --stride 20 --json");

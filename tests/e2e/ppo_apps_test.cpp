@@ -11,16 +11,14 @@
 
 #include "core/fs.hpp"
 #include "core/json.hpp"
+#include "run_binary.hpp"
 #include "core/run_dir.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
 
-struct Result {
-  int exit_code = -1;
-  std::string out, err;
-};
+using Result = cpo::e2e::BinaryRun;
 
 fs::path scratch(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / ("cpo_e2e_ppo_" + std::to_string(::getpid())) / name;
@@ -29,26 +27,8 @@ fs::path scratch(const std::string& name) {
   return dir;
 }
 
-std::string slurp(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
-}
-
 /// Runs build/bin/<app> with `args` (already shell-quoted where needed).
-Result run(const std::string& app, const std::string& args) {
-  const fs::path logs = scratch("logs-" + app);
-  fs::create_directories(logs);
-  const std::string command = std::string(CPO_BIN_DIR) + "/" + app + " " + args + " >" + (logs / "out").string() +
-                              " 2>" + (logs / "err").string() + " </dev/null";
-  const int status = std::system(command.c_str());
-  Result result;
-  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  result.out = slurp(logs / "out");
-  result.err = slurp(logs / "err");
-  return result;
-}
+Result run(const std::string& app, const std::string& args) { return cpo::e2e::run_binary(app + " " + args); }
 
 const std::string kCartpole = std::string(CPO_SOURCE_DIR) + "/configs/cartpole_ppo.json";
 
@@ -99,7 +79,7 @@ TEST(PpoApps, HelpExitsZeroAndExplainsTheOptions) {
 TEST(PpoApps, ConfigDocsMatchDocsConfigMd) {
   const Result docs = run("cpo-train", "--config-docs");
   ASSERT_EQ(docs.exit_code, 0);
-  EXPECT_EQ(docs.out, slurp(fs::path(CPO_SOURCE_DIR) / "docs" / "config.md"))
+  EXPECT_EQ(docs.out, cpo::read_file(fs::path(CPO_SOURCE_DIR) / "docs" / "config.md"))
       << "docs/config.md is stale: regenerate it with build/bin/cpo-train --config-docs > docs/config.md";
 }
 
@@ -203,10 +183,10 @@ TEST(PpoApps, SameSeedGivesIdenticalMetrics) {
   ASSERT_EQ(run("cpo-train", short_cartpole(a, "--seed 4")).exit_code, 0);
   ASSERT_EQ(run("cpo-train", short_cartpole(b, "--seed 4 --threads 2")).exit_code, 0);
   expect_same_table(metrics_without_timing(a / "metrics.csv"), metrics_without_timing(b / "metrics.csv"));
-  EXPECT_EQ(slurp(a / "checkpoint.bin"), slurp(b / "checkpoint.bin"));
+  EXPECT_EQ(cpo::read_file(a / "checkpoint.bin"), cpo::read_file(b / "checkpoint.bin"));
   const fs::path c = scratch("determinism-c");
   ASSERT_EQ(run("cpo-train", short_cartpole(c, "--seed 5")).exit_code, 0);
-  EXPECT_NE(slurp(a / "checkpoint.bin"), slurp(c / "checkpoint.bin"));
+  EXPECT_NE(cpo::read_file(a / "checkpoint.bin"), cpo::read_file(c / "checkpoint.bin"));
 }
 
 TEST(PpoApps, ResumeAfterAnInterruptionEndsIdentically) {
@@ -224,7 +204,7 @@ TEST(PpoApps, ResumeAfterAnInterruptionEndsIdentically) {
   ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
   EXPECT_TRUE(cpo::json::parse(resumed.out)["completed"].get<bool>());
   expect_same_table(metrics_without_timing(whole / "metrics.csv"), metrics_without_timing(split / "metrics.csv"));
-  EXPECT_EQ(slurp(whole / "checkpoint.bin"), slurp(split / "checkpoint.bin"));
+  EXPECT_EQ(cpo::read_file(whole / "checkpoint.bin"), cpo::read_file(split / "checkpoint.bin"));
 
   const Result overrides = run("cpo-train", "--resume " + split.string() + " --set /ppo/gamma=0.5");
   EXPECT_EQ(overrides.exit_code, 2);

@@ -8,6 +8,7 @@
 
 #include "core/fs.hpp"
 #include "core/json.hpp"
+#include "run_binary.hpp"
 #include "rl/env.hpp"
 #include "scm/scm.hpp"
 
@@ -19,10 +20,7 @@ using cpo::json;
 const fs::path kConfigs = fs::path(CPO_SOURCE_DIR) / "configs" / "scm";
 const fs::path kData = fs::path(CPO_TEST_DATA_DIR) / "scm";
 
-struct CliRun {
-  int code = -1;
-  std::string out, err;
-};
+using CliRun = cpo::e2e::BinaryRun;
 
 class ScmCli : public ::testing::Test {
  protected:
@@ -34,16 +32,10 @@ class ScmCli : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir_); }
 
   /// Runs build/bin/cpo-scm with `args` (shell words) and captures both streams.
-  CliRun run(const std::string& args) const {
-    const fs::path out = dir_ / "stdout", err = dir_ / "stderr";
-    const std::string command =
-        std::string(CPO_BIN_DIR) + "/cpo-scm " + args + " >" + out.string() + " 2>" + err.string();
-    const int status = std::system(command.c_str());
-    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, cpo::read_file(out), cpo::read_file(err)};
-  }
+  CliRun run(const std::string& args) const { return cpo::e2e::run_binary("cpo-scm " + args); }
   json run_json(const std::string& args) const {
     const CliRun result = run(args + " --json");
-    EXPECT_EQ(result.code, 0) << args << "\n" << result.err;
+    EXPECT_EQ(result.exit_code, 0) << args << "\n" << result.err;
     return json::parse(result.out);
   }
   std::string config(const std::string& name) const { return (kConfigs / name).string(); }
@@ -136,19 +128,19 @@ TEST_F(ScmCli, PerturbWritesAValidSpec) {
                                 " --kind omit_confounder --magnitude 1 --seed 3 --out " + temp("o.json"));
   EXPECT_EQ(omitted["omitted"].size(), 2u);  // U1 and U2 both have two children
   const CliRun bad = run("perturb --scm " + config("m_bias.json") + " --kind rewire --magnitude 1 --out " + temp("x.json"));
-  EXPECT_EQ(bad.code, 2);
+  EXPECT_EQ(bad.exit_code, 2);
   EXPECT_NE(bad.err.find("--kind"), std::string::npos) << bad.err;
 }
 
 TEST_F(ScmCli, BadCommandLineValuesExitTwo) {
   const CliRun unknown = run("do --scm " + config("simpson.json") + " --set dose=1 --outcome recovery");
-  EXPECT_EQ(unknown.code, 2);
+  EXPECT_EQ(unknown.exit_code, 2);
   EXPECT_NE(unknown.err.find("--set"), std::string::npos) << unknown.err;
   EXPECT_NE(unknown.err.find("dose"), std::string::npos) << unknown.err;
   const CliRun malformed = run("do --scm " + config("simpson.json") + " --set treatment=high --outcome recovery");
-  EXPECT_EQ(malformed.code, 2);
+  EXPECT_EQ(malformed.exit_code, 2);
   EXPECT_NE(malformed.err.find("a finite number"), std::string::npos) << malformed.err;
-  EXPECT_EQ(run("dsep --scm " + config("m_bias.json") + " --x T").code, 2);  // --y missing
+  EXPECT_EQ(run("dsep --scm " + config("m_bias.json") + " --x T").exit_code, 2);  // --y missing
 }
 
 TEST_F(ScmCli, BadInputCorpusExitsTwoNamingTheLocation) {
@@ -162,7 +154,7 @@ TEST_F(ScmCli, BadInputCorpusExitsTwoNamingTheLocation) {
     else if (kind == "roles") args = "validate --require action --scm " + file;
     else args = "do --scm " + (kData / entry["scm"].get<std::string>()).string() + " --data " + file + " --set T=1 --outcome Y";
     const CliRun result = run(args);
-    EXPECT_EQ(result.code, 2) << result.err;
+    EXPECT_EQ(result.exit_code, 2) << result.err;
     EXPECT_NE(result.err.find(file), std::string::npos) << result.err;
     EXPECT_NE(result.err.find(entry["location"].get<std::string>()), std::string::npos) << result.err;
     EXPECT_NE(result.err.find(entry["message"].get<std::string>()), std::string::npos) << result.err;
@@ -175,7 +167,7 @@ TEST_F(ScmCli, ExportPrintsAnEnvironmentsGroundTruth) {
     if (env_name.empty() && cpo::rl::make_env(name)->ground_truth_scm()) env_name = name;
   if (env_name.empty()) GTEST_SKIP() << "no registered environment has a ground-truth SCM";
   const CliRun printed = run("export --env " + env_name);
-  ASSERT_EQ(printed.code, 0) << printed.err;
+  ASSERT_EQ(printed.exit_code, 0) << printed.err;
   const cpo::scm::Scm scm = cpo::scm::load_scm(json::parse(printed.out), env_name);
   EXPECT_FALSE(scm.variables.empty());
   EXPECT_EQ(json::parse(printed.out), cpo::scm::scm_to_json(scm));  // what is printed round-trips
@@ -188,7 +180,7 @@ TEST_F(ScmCli, ExportPrintsAnEnvironmentsGroundTruth) {
     EXPECT_EQ(other["condition"], conditions.back());
     EXPECT_NE(cpo::scm::scm_to_json(cpo::scm::load_scm_file(temp("gt2.json"))), cpo::scm::scm_to_json(scm));
   }
-  EXPECT_EQ(run("export --env no_such_env").code, 2);
+  EXPECT_EQ(run("export --env no_such_env").exit_code, 2);
 }
 
 }  // namespace

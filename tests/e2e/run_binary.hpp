@@ -1,0 +1,34 @@
+#pragma once
+// Runs a built cpo binary as a user would (a shell command line, no stdin) and captures what it
+// prints; shared by every end-to-end test.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include "core/fs.hpp"
+
+namespace cpo::e2e {
+
+struct BinaryRun {
+  int exit_code = -1;
+  std::string out, err;
+};
+
+/// Runs `CPO_BIN_DIR/<command_line>` (its first word names the app; the rest are shell words).
+inline BinaryRun run_binary(const std::string& command_line) {
+  std::string dir_template = (std::filesystem::temp_directory_path() / "cpo_e2e_XXXXXX").string();
+  const char* dir = ::mkdtemp(dir_template.data());
+  if (dir == nullptr) return {};
+  const std::filesystem::path out = std::filesystem::path(dir) / "stdout", err = std::filesystem::path(dir) / "stderr";
+  const std::string command = std::string(CPO_BIN_DIR) + "/" + command_line + " >" + out.string() + " 2>" +
+                              err.string() + " </dev/null";
+  const int status = std::system(command.c_str());
+  BinaryRun result{WIFEXITED(status) ? WEXITSTATUS(status) : -1, read_file(out), read_file(err)};
+  std::filesystem::remove_all(dir);
+  return result;
+}
+
+}  // namespace cpo::e2e
