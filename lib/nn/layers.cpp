@@ -1,5 +1,7 @@
 #include "nn/layers.hpp"
 
+#include "nn/vector_tanh.hpp"
+
 #include <Eigen/QR>
 #include <algorithm>
 #include <stdexcept>
@@ -109,7 +111,7 @@ const Matrix& MLP::infer(const Eigen::Ref<const Matrix>& x, Workspace& workspace
     if (k + 1 == layers.size())
       out = biased;
     else if (activation == Activation::tanh)
-      out = biased.array().tanh().matrix();
+      out = vector_tanh(biased.array()).matrix();
     else
       out = biased.cwiseMax(0.0);
   }
@@ -203,7 +205,7 @@ const Matrix& GRU::step(const Eigen::Ref<const Matrix>& x, std::vector<Matrix>& 
     affine(state, layers[k].weight_hh.value, layers[k].bias_hh.value, gh);
     // r and z overwrite their pre-activations in gi; n overwrites the third block.
     gi.leftCols(2 * h) = (1.0 / (1.0 + (-(gi.leftCols(2 * h) + gh.leftCols(2 * h)).array()).exp())).matrix();
-    gi.rightCols(h) = (gi.rightCols(h).array() + gi.leftCols(h).array() * gh.rightCols(h).array()).tanh().matrix();
+    gi.rightCols(h) = vector_tanh(gi.rightCols(h).array() + gi.leftCols(h).array() * gh.rightCols(h).array()).matrix();
     state = (gi.rightCols(h).array() + gi.middleCols(h, h).array() * (state.array() - gi.rightCols(h).array())).matrix();
   }
   return hidden.back();

@@ -1,5 +1,7 @@
 #include "nn/tape.hpp"
 
+#include "nn/vector_tanh.hpp"
+
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -378,7 +380,7 @@ Var neg(Var a) {
   return unary(Op::neg, a, [](Node& n, const Matrix& x) { n.value = -x; });
 }
 Var tanh(Var a) {
-  return unary(Op::tanh, a, [](Node& n, const Matrix& x) { n.value = x.array().tanh().matrix(); });
+  return unary(Op::tanh, a, [](Node& n, const Matrix& x) { n.value = vector_tanh(x.array()).matrix(); });
 }
 Var sigmoid(Var a) {
   return unary(Op::sigmoid, a, [](Node& n, const Matrix& x) { n.value = (1.0 / (1.0 + (-x.array()).exp())).matrix(); });

@@ -37,6 +37,7 @@ void declare_ppo_experiment(ConfigSchema& schema) {
   schema.integer("/ppo/update_epochs", ppo.update_epochs, "epochs over each rollout (1)").in(1, 1000);
   schema.boolean("/ppo/norm_adv", ppo.norm_adv, "normalize advantages per minibatch");
   schema.number("/ppo/clip_coef", ppo.clip_coef, "surrogate clipping epsilon (1)").above(0).at_most(1);
+  schema.boolean("/ppo/anneal_clip", ppo.anneal_clip, "anneal clip_coef linearly to 0 over the run, like the lr (SB3 zoo lin_0.2)");
   schema.boolean("/ppo/clip_vloss", ppo.clip_vloss, "clip the value loss like the surrogate");
   schema.number("/ppo/ent_coef", ppo.ent_coef, "entropy bonus coefficient (1)").at_least(0);
   schema.number("/ppo/vf_coef", ppo.vf_coef, "value loss coefficient (1)").at_least(0);
@@ -98,6 +99,7 @@ ExperimentConfig parse_experiment(const json& resolved, const std::string& file)
   ppo.update_epochs = json_at<int>(resolved, "/ppo/update_epochs", file);
   ppo.norm_adv = json_at<bool>(resolved, "/ppo/norm_adv", file);
   ppo.clip_coef = json_at<double>(resolved, "/ppo/clip_coef", file);
+  ppo.anneal_clip = json_at<bool>(resolved, "/ppo/anneal_clip", file);
   ppo.clip_vloss = json_at<bool>(resolved, "/ppo/clip_vloss", file);
   ppo.ent_coef = json_at<double>(resolved, "/ppo/ent_coef", file);
   ppo.vf_coef = json_at<double>(resolved, "/ppo/vf_coef", file);

@@ -34,6 +34,7 @@ struct PpoConfig {
   int update_epochs = 4;
   bool norm_adv = true;
   double clip_coef = 0.2;
+  bool anneal_clip = false;  ///< clip_coef annealed linearly to 0 like the lr (SB3 zoo's lin_0.2)
   bool clip_vloss = true;
   double ent_coef = 0.01;
   double vf_coef = 0.5;

@@ -283,7 +283,7 @@ void PpoTrainer::backward_shard(GradientShard& shard, double weight, const PpoCo
   shard.tape.backward(shard.loss.loss * weight);
 }
 
-MetricsRow PpoTrainer::update(double learning_rate) {
+MetricsRow PpoTrainer::update(double learning_rate, double clip_coef) {
   const PpoConfig& ppo = config_.ppo;
   const std::int64_t units =
       policy_->recurrent() ? config_.batch_size() / ppo.seq_len : config_.batch_size();  // chunks or samples
@@ -294,6 +294,7 @@ MetricsRow PpoTrainer::update(double learning_rate) {
   // Advantages are normalized over the whole minibatch here, so every shard sees the same Â.
   PpoConfig shard_config = ppo;
   shard_config.norm_adv = false;
+  shard_config.clip_coef = clip_coef;
 
   PpoLoss last;
   std::vector<double> clipfracs;
@@ -389,13 +390,14 @@ MetricsRow PpoTrainer::iterate() {
   ++iteration_;
   const double fraction = 1.0 - static_cast<double>(iteration_ - 1) / static_cast<double>(config_.num_iterations());
   const double learning_rate = config_.ppo.anneal_lr ? fraction * config_.ppo.learning_rate : config_.ppo.learning_rate;
+  const double clip_coef = config_.ppo.anneal_clip ? fraction * config_.ppo.clip_coef : config_.ppo.clip_coef;
 
   std::vector<EpisodeRecord> finished;
   collect_rollout(finished);
   compute_advantages();
   MetricsRow correction_metrics;
   if (correction_) correction_->correct_advantages(buffer_, envs_, correction_metrics);
-  const MetricsRow losses = update(learning_rate);
+  const MetricsRow losses = update(learning_rate, clip_coef);
 
   std::vector<double> returns, lengths, costs, successes;
   for (const EpisodeRecord& episode : finished) {
@@ -406,6 +408,7 @@ MetricsRow PpoTrainer::iterate() {
   }
   seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   MetricsRow row = {{"charts/learning_rate", learning_rate},
+                    {"charts/clip_coef", clip_coef},
                     {"charts/episodic_return", mean_or_nan(returns)},
                     {"charts/episodic_length", mean_or_nan(lengths)},
                     {"charts/episodic_cost", mean_or_nan(costs)},

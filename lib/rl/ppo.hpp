@@ -125,7 +125,7 @@ class PpoTrainer {
 
   void collect_rollout(std::vector<EpisodeRecord>& finished);
   void compute_advantages();
-  MetricsRow update(double learning_rate);
+  MetricsRow update(double learning_rate, double clip_coef);
   void gather_minibatch(std::span<const std::int64_t> indices, Minibatch& out) const;
   /// Records the shard's loss (scaled by its share `weight` of the minibatch) and back-propagates.
   void backward_shard(GradientShard& shard, double weight, const PpoConfig& shard_config);

@@ -83,6 +83,30 @@ INSTANTIATE_TEST_SUITE_P(Policies, TrainerKinds,
                          ::testing::Values(std::pair{"line_world", "mlp"}, std::pair{"line_world_continuous", "mlp"},
                                            std::pair{"line_world", "gru"}, std::pair{"line_world_continuous", "gru"}));
 
+TEST(Trainer, AnnealClipShrinksTheClipRangeLinearlyAndReachesTheLoss) {
+  ExperimentConfig config = line_world_config("line_world", "mlp");
+  config.ppo.learning_rate = 0.05;  // large steps, so that the clip binds and its range matters
+  config.ppo.update_epochs = 8;
+  PpoTrainer constant(config, nullptr);
+  config.ppo.anneal_clip = true;
+  PpoTrainer annealed(config, nullptr);
+  auto value = [](const MetricsRow& row, const std::string& key) {
+    for (const auto& [name, v] : row) if (name == key) return v;
+    return std::nan("");
+  };
+  const double iterations = static_cast<double>(config.num_iterations());
+  for (int i = 0; i < config.num_iterations(); ++i) {
+    const MetricsRow a = annealed.iterate(), c = constant.iterate();
+    EXPECT_DOUBLE_EQ(value(a, "charts/clip_coef"), config.ppo.clip_coef * (1.0 - i / iterations));
+    EXPECT_EQ(value(c, "charts/clip_coef"), config.ppo.clip_coef);
+    if (i == 0) {
+      EXPECT_EQ(value(a, "losses/policy_loss"), value(c, "losses/policy_loss"));  // same clip so far
+    } else {
+      EXPECT_NE(value(a, "losses/policy_loss"), value(c, "losses/policy_loss"));
+    }
+  }
+}
+
 TEST(Trainer, LearnsToReachTheGoal) {
   testing::register_line_world();
   json user = {{"env", {{"name", "line_world"}}},
