@@ -431,7 +431,7 @@ Values DrivingSim::scm_values() const {
   v[crosswalk_distance] = distance;
   v[crosswalk_status] = crosswalk_walk();
 
-  // The tracked pedestrian (an absent one is a far, still placeholder the mechanisms ignore).
+  // The tracked pedestrian (an absent one is a far, still sentinel the mechanisms ignore).
   v[ped_rel_x] = world_.lidar_max_range;
   v[ped_threshold] = 1.0;
   if (tracked_ >= 0) {
