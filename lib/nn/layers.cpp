@@ -107,13 +107,14 @@ const Matrix& MLP::infer(const Eigen::Ref<const Matrix>& x, Workspace& workspace
     Matrix& out = workspace.buffers[k];
     const Linear& layer = layers[k];
     multiply_transposed(k == 0 ? x : Eigen::Ref<const Matrix>(workspace.buffers[k - 1]), layer.weight.value, out);
-    const auto biased = out.rowwise() + layer.bias.value.row(0);  // fused with the activation: one pass
-    if (k + 1 == layers.size())
-      out = biased;
-    else if (activation == Activation::tanh)
-      out = vector_tanh(biased.array()).matrix();
+    out.rowwise() += layer.bias.value.row(0);
+    // In place on the plain matrix: a contiguous traversal that Eigen vectorizes at any batch size
+    // (a fused rowwise expression is evaluated one coefficient at a time for a 1-row batch).
+    if (k + 1 == layers.size()) continue;
+    if (activation == Activation::tanh)
+      out = vector_tanh(out.array()).matrix();
     else
-      out = biased.cwiseMax(0.0);
+      out = out.cwiseMax(0.0);
   }
   return workspace.buffers.back();
 }

@@ -7,6 +7,7 @@
 #include "core/rng.hpp"
 #include "nn/layers.hpp"
 #include "nn/optim.hpp"
+#include "nn/vector_tanh.hpp"
 
 namespace {
 
@@ -43,9 +44,11 @@ struct HandWritten {
 
   const Matrix& forward(const Matrix& x) {
     h0.noalias() = x * w0.transpose();
-    h0 = (h0.rowwise() + b0.row(0)).array().tanh().matrix();
+    h0.rowwise() += b0.row(0);
+    h0 = cpo::nn::vector_tanh(h0.array()).matrix();  // the library's tanh, so only the structure differs
     h1.noalias() = h0 * w1.transpose();
-    h1 = (h1.rowwise() + b1.row(0)).array().tanh().matrix();
+    h1.rowwise() += b1.row(0);
+    h1 = cpo::nn::vector_tanh(h1.array()).matrix();
     out.noalias() = h1 * w2.transpose();
     out.rowwise() += b2.row(0);
     return out;
