@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "core/error.hpp"
+#include "core/json.hpp"
 #include "envs/classic/cartpole.hpp"
 #include "envs/classic/pendulum.hpp"
 #include "rl/env.hpp"
@@ -21,19 +22,6 @@ std::uint64_t hash_values(std::initializer_list<double> values, std::uint64_t st
   std::uint64_t hash = splitmix64(steps);
   for (double value : values) hash = splitmix64(hash ^ std::bit_cast<std::uint64_t>(value));
   return hash;
-}
-
-/// Rejects option keys outside `known` (the factory's error names the key).
-void reject_unknown_options(const json& options, std::initializer_list<const char*> known) {
-  for (const auto& [key, value] : options.items()) {
-    bool found = false;
-    for (const char* name : known) found = found || key == name;
-    if (!found) {
-      std::string names;
-      for (const char* name : known) names += (names.empty() ? "" : ", ") + std::string(name);
-      throw InputError("", "/" + key, "a known option (" + (names.empty() ? "this env takes none" : names) + ")");
-    }
-  }
 }
 
 void require_running(bool episode_over, const std::string& name) {
@@ -197,7 +185,7 @@ class PendulumEnv final : public rl::Env {
 [[maybe_unused]] const bool cartpole_registered = rl::register_env(
     "cartpole",
     [](const json& options) -> std::unique_ptr<rl::Env> {
-      reject_unknown_options(options, {"sutton_barto_reward"});
+      reject_unknown_keys(options, "", {"sutton_barto_reward"}, "");
       const json flag = options.value("sutton_barto_reward", json(false));
       if (!flag.is_boolean()) throw InputError("", "/sutton_barto_reward", "a boolean");
       return std::make_unique<CartPoleEnv>(flag.get<bool>());
@@ -207,7 +195,7 @@ class PendulumEnv final : public rl::Env {
 [[maybe_unused]] const bool pendulum_registered = rl::register_env(
     "pendulum",
     [](const json& options) -> std::unique_ptr<rl::Env> {
-      reject_unknown_options(options, {"g"});
+      reject_unknown_keys(options, "", {"g"}, "");
       const json gravity = options.value("g", json(10.0));
       if (!gravity.is_number() || gravity.get<double>() <= 0.0) {
         throw InputError("", "/g", "a positive number (m/s², default 10)");

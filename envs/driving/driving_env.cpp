@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "core/error.hpp"
+#include "core/json.hpp"
 
 namespace cpo::envs::driving {
 
@@ -147,10 +148,10 @@ namespace {
 
 std::unique_ptr<rl::Env> make_driving(const json& options) {
   std::string condition = "train";
-  for (const auto& [key, value] : options.items()) {
-    if (key != "condition") throw InputError("", "/" + key, "a known option (condition)");
-    if (!value.is_string()) throw InputError("", "/condition", "a condition name (string)");
-    condition = value.get<std::string>();
+  reject_unknown_keys(options, "", {"condition"}, "");
+  if (options.contains("condition")) {
+    if (!options["condition"].is_string()) throw InputError("", "/condition", "a condition name (string)");
+    condition = options["condition"].get<std::string>();
   }
   try {
     return std::make_unique<DrivingEnv>(condition);
