@@ -1,0 +1,411 @@
+#include "eval/comparison.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <set>
+#include <tuple>
+
+namespace cpo::eval {
+namespace {
+
+const std::array<MetricColumn, 9> kColumns{{
+    {"return", "return", "/return/mean", false, 2},
+    {"success_rate", "success", "/success_rate", true, 1},
+    {"collision_rate", "collision", "/collision_rate", true, 1},
+    {"cfs", "CFS", "/cfs", false, 3},
+    {"latency_mean_ms", "latency mean (ms)", "/latency_ms/mean", false, 3},
+    {"latency_p50_ms", "latency p50 (ms)", "/latency_ms/p50", false, 3},
+    {"latency_p99_ms", "latency p99 (ms)", "/latency_ms/p99", false, 3},
+    {"return_kept", "return kept", "", true, 1},
+    {"stability", "stability (σ of return)", "", false, 3},
+}};
+
+/// Metrics every document must have (the others are used where present).
+bool required(const std::string& key) { return key != "cfs"; }
+
+const MetricColumn& column(const std::string& key) {
+  for (const MetricColumn& c : kColumns)
+    if (c.key == key) return c;
+  throw std::logic_error("comparison: unknown metric " + key);
+}
+
+/// A finite number, or JSON null (a statistic the data do not define).
+json number(double value) { return std::isfinite(value) ? json(value) : json(nullptr); }
+
+std::string format_value(double value, const MetricColumn& c) {
+  if (!std::isfinite(value)) return "n/a";
+  char text[64];
+  std::snprintf(text, sizeof text, "%.*f", c.decimals, c.percent ? 100.0 * value : value);
+  return text;
+}
+
+/// "9.12 ± 0.20 [8.87, 9.37]" (percentages with a trailing %).
+std::string format_summary(const Summary& s, const MetricColumn& c, bool with_ci) {
+  std::string text = format_value(s.mean, c) + " ± " + format_value(s.sd, c);
+  if (with_ci) text += " [" + format_value(s.ci95[0], c) + ", " + format_value(s.ci95[1], c) + "]";
+  if (c.percent) text += " %";
+  return text;
+}
+
+std::string format_p(double p) {
+  if (!std::isfinite(p)) return "n/a";
+  char text[32];
+  if (p < 1e-4) {
+    std::snprintf(text, sizeof text, "%.1e", p);
+  } else {
+    std::snprintf(text, sizeof text, "%.4f", p);
+  }
+  return text;
+}
+
+std::string format_plain(double value, int decimals) {
+  if (!std::isfinite(value)) return std::isnan(value) ? "n/a" : (value > 0 ? "inf" : "-inf");
+  char text[32];
+  std::snprintf(text, sizeof text, "%.*f", decimals, value);
+  return text;
+}
+
+/// CSV field: numbers as the shortest round-trip text, NaN as empty.
+std::string csv_number(double value) { return std::isfinite(value) ? format_number(value) : ""; }
+
+/// The paper's {"mean", "sd"} of a cell, or nullptr.
+const json* paper_cell(const json& paper, const std::string& method, const std::string& group,
+                       const std::string& metric) {
+  if (paper.is_null()) return nullptr;
+  const json& methods = paper.at("methods");
+  if (!methods.contains(method) || !methods[method].contains(group) || !methods[method][group].contains(metric))
+    return nullptr;
+  return &methods[method][group][metric];
+}
+
+/// Appends " text |" to a Markdown row (built piecewise: GCC 12 misreports -Wrestrict on
+/// `" " + std::string(...) + " |"`).
+void add_cell(std::string& row, const std::string& text) {
+  row += ' ';
+  row += text;
+  row += " |";
+}
+
+std::string test_name(const std::string& method, const std::string& baseline) { return method + "_vs_" + baseline; }
+
+}  // namespace
+
+std::span<const MetricColumn> metric_columns() { return kColumns; }
+
+EvalDocument read_eval_document(const std::string& method, const std::string& file) {
+  return EvalDocument{method, file, read_json_file(file)};
+}
+
+const Cell* Comparison::find(const std::string& method, const std::string& group, const std::string& metric) const {
+  for (const Cell& cell : cells)
+    if (cell.method == method && cell.group == group && cell.metric == metric) return &cell;
+  return nullptr;
+}
+
+Comparison compare(std::span<const EvalDocument> documents, const ComparisonOptions& options) {
+  Comparison result;
+  result.reference_condition = options.reference_condition;
+  // (method, run) -> condition -> metric -> value; runs keep their first-seen order per method.
+  std::map<std::pair<std::string, std::string>, std::map<std::string, std::map<std::string, double>>> values;
+  std::map<std::string, std::vector<std::string>> runs_of;
+  std::set<std::string> present_metrics;
+  for (const EvalDocument& doc : documents) {
+    if (std::find(result.methods.begin(), result.methods.end(), doc.method) == result.methods.end())
+      result.methods.push_back(doc.method);
+    const json* condition = json_detail::find(doc.document, "/condition");
+    if (condition == nullptr || !condition->is_string())
+      throw InputError(doc.file, "/condition", "the condition the document was evaluated under (a cpo-eval --json document)");
+    const std::string cond = condition->get<std::string>();
+    if (cond == kAcrossGroup) throw InputError(doc.file, "/condition", std::string("a condition not named ") + kAcrossGroup);
+    const json* run_value = json_detail::find(doc.document, "/run");
+    const std::string run = run_value != nullptr && run_value->is_string() ? run_value->get<std::string>() : doc.file;
+    auto& by_condition = values[{doc.method, run}];
+    if (by_condition.count(cond) != 0)
+      throw InputError(doc.file, "/condition",
+                       "one document per run and condition (method " + doc.method + ", run " + run + ", condition " +
+                           cond + " was given twice)");
+    if (by_condition.empty()) runs_of[doc.method].push_back(run);
+    if (std::find(result.groups.begin(), result.groups.end(), cond) == result.groups.end()) result.groups.push_back(cond);
+    auto& metrics = by_condition[cond];
+    for (const MetricColumn& c : kColumns) {
+      if (c.pointer.empty()) continue;
+      const json* v = json_detail::find(doc.document, c.pointer);
+      if (v == nullptr || v->is_null()) {
+        if (required(c.key)) throw InputError(doc.file, c.pointer, "a number (" + c.key + ", as cpo-eval --json writes it)");
+        continue;
+      }
+      if (!v->is_number()) json_detail::throw_mismatch(doc.file, c.pointer, "a number", *v);
+      metrics[c.key] = v->get<double>();
+      present_metrics.insert(c.key);
+    }
+  }
+  if (result.methods.empty()) throw InputError("<command line>", "", "at least one method with eval documents");
+  result.baseline = options.baseline.empty() ? result.methods.front() : options.baseline;
+  if (std::find(result.methods.begin(), result.methods.end(), result.baseline) == result.methods.end())
+    throw InputError("--baseline", result.baseline, "one of the methods given");
+
+  // Derived per-run metrics.
+  const bool has_reference =
+      std::find(result.groups.begin(), result.groups.end(), options.reference_condition) != result.groups.end();
+  for (auto& [key, by_condition] : values) {
+    if (has_reference && by_condition.count(options.reference_condition) != 0) {
+      const double reference = by_condition[options.reference_condition].at("return");
+      for (auto& [cond, metrics] : by_condition) {
+        if (cond == options.reference_condition) continue;
+        // Returns may be negative; the ratio is what the paper reports ("kept 89.7%") and is
+        // meaningful for positive reference returns only.
+        metrics["return_kept"] = reference > 0.0 ? metrics.at("return") / reference : kUndefinedStatistic;
+        present_metrics.insert("return_kept");
+      }
+    }
+    if (by_condition.size() >= 2) {
+      std::vector<double> returns;
+      for (const auto& [cond, metrics] : by_condition) returns.push_back(metrics.at("return"));
+      by_condition[kAcrossGroup]["stability"] = summarize(returns).sd;
+      present_metrics.insert("stability");
+    }
+  }
+  for (const MetricColumn& c : kColumns)
+    if (present_metrics.count(c.key) != 0) result.metrics.push_back(c.key);
+  if (present_metrics.count("stability") != 0) result.groups.push_back(kAcrossGroup);
+
+  for (const std::string& method : result.methods) {
+    std::vector<std::string> runs = runs_of[method];
+    std::sort(runs.begin(), runs.end());
+    result.runs.push_back(runs);
+    for (const std::string& group : result.groups) {
+      for (const std::string& metric : result.metrics) {
+        Cell cell{method, group, metric, {}, {}};
+        for (const std::string& run : runs) {
+          const auto& by_condition = values[{method, run}];
+          const auto g = by_condition.find(group);
+          if (g == by_condition.end()) continue;
+          const auto m = g->second.find(metric);
+          if (m != g->second.end() && std::isfinite(m->second)) cell.values.push_back(m->second);
+        }
+        if (cell.values.empty()) continue;
+        cell.summary = summarize(cell.values);
+        result.cells.push_back(std::move(cell));
+      }
+    }
+  }
+
+  for (const std::string& method : result.methods) {
+    if (method == result.baseline) continue;
+    for (const std::string& group : result.groups) {
+      for (const std::string& metric : result.metrics) {
+        const Cell* a = result.find(method, group, metric);
+        const Cell* b = result.find(result.baseline, group, metric);
+        if (a == nullptr || b == nullptr) continue;
+        MetricTest test{method, group, metric, {}, kUndefinedStatistic};
+        if (a->values.size() >= 2 && b->values.size() >= 2) {
+          test.welch = welch_t_test(a->values, b->values);
+          test.cohens_d = cohens_d(a->values, b->values);
+        }
+        result.tests.push_back(test);
+      }
+    }
+  }
+  return result;
+}
+
+json comparison_to_json(const Comparison& comparison, const json& paper) {
+  json methods = json::object();
+  for (const Cell& cell : comparison.cells) {
+    const Summary& s = cell.summary;
+    methods[cell.method][cell.group][cell.metric] = {{"n", s.n},
+                                                     {"mean", number(s.mean)},
+                                                     {"sd", number(s.sd)},
+                                                     {"ci95", {number(s.ci95[0]), number(s.ci95[1])}},
+                                                     {"values", cell.values}};
+  }
+  json tests = json::object();
+  for (const MetricTest& test : comparison.tests) {
+    const WelchResult& w = test.welch;
+    tests[test_name(test.method, comparison.baseline)][test.group][test.metric] = {
+        {"difference", number(w.mean_difference)},
+        {"ci95", {number(w.ci95[0]), number(w.ci95[1])}},
+        {"t", number(w.t)},
+        {"df", number(w.df)},
+        {"p", number(w.p)},
+        {"cohens_d", number(test.cohens_d)}};
+  }
+  json runs = json::object();
+  for (std::size_t m = 0; m < comparison.methods.size(); ++m) runs[comparison.methods[m]] = comparison.runs[m];
+  json document = {{"methods", methods},
+                   {"tests", tests},
+                   {"baseline", comparison.baseline},
+                   {"reference_condition", comparison.reference_condition},
+                   {"conditions", comparison.groups},
+                   {"runs", runs},
+                   {"test", "Welch's unequal-variance t-test, two-sided; Cohen's d with the pooled sd"}};
+  if (!paper.is_null()) document["paper"] = paper;
+  return document;
+}
+
+std::string comparison_markdown(const Comparison& comparison, const json& paper) {
+  const std::string paper_label = paper.is_null() ? "" : paper.value("label", std::string("paper"));
+  std::vector<std::string> conditions, condition_metrics;
+  for (const std::string& g : comparison.groups)
+    if (g != kAcrossGroup) conditions.push_back(g);
+  for (const std::string& m : comparison.metrics)
+    if (m != "stability") condition_metrics.push_back(m);
+
+  std::string out = "Per condition: mean ± sd [95% CI of the mean] over the runs (n per method below).\n\n";
+  out += "| method | condition | n |";
+  for (const std::string& m : condition_metrics) add_cell(out, column(m).label);
+  out += "\n|---|---|---|";
+  for (std::size_t i = 0; i < condition_metrics.size(); ++i) out += "---|";
+  out += "\n";
+  for (const std::string& method : comparison.methods) {
+    for (const std::string& cond : conditions) {
+      const Cell* first = comparison.find(method, cond, "return");
+      if (first == nullptr) continue;
+      out += "| " + method + " | " + cond + " | " + std::to_string(first->summary.n) + " |";
+      for (const std::string& m : condition_metrics) {
+        const Cell* cell = comparison.find(method, cond, m);
+        add_cell(out, cell == nullptr ? std::string("—") : format_summary(cell->summary, column(m), true));
+      }
+      out += "\n";
+    }
+  }
+  if (!paper.is_null()) {
+    for (const std::string& method : comparison.methods) {
+      for (const std::string& cond : conditions) {
+        bool any = false;
+        std::string row = "| " + method + " (" + paper_label + ") | " + cond + " | |";
+        for (const std::string& m : condition_metrics) {
+          const json* p = paper_cell(paper, method, cond, m);
+          any = any || p != nullptr;
+          if (p == nullptr) {
+            row += " — |";
+          } else {
+            Summary s;
+            s.mean = p->at("mean").get<double>();
+            s.sd = p->contains("sd") ? p->at("sd").get<double>() : kUndefinedStatistic;
+            add_cell(row, format_summary(s, column(m), false));
+          }
+        }
+        if (any) out += row + "\n";
+      }
+    }
+  }
+
+  if (std::find(comparison.metrics.begin(), comparison.metrics.end(), "stability") != comparison.metrics.end()) {
+    std::string across_conditions;
+    for (const std::string& c : conditions) across_conditions += (across_conditions.empty() ? "" : ", ") + c;
+    out += "\nAcross conditions (" + across_conditions + "): stability = sd of a run's returns over the conditions.\n\n";
+    out += "| method | n | stability (σ of return) |\n|---|---|---|\n";
+    for (const std::string& method : comparison.methods) {
+      const Cell* cell = comparison.find(method, kAcrossGroup, "stability");
+      if (cell != nullptr)
+        out += "| " + method + " | " + std::to_string(cell->summary.n) + " | " +
+               format_summary(cell->summary, column("stability"), true) + " |\n";
+    }
+    if (!paper.is_null()) {
+      for (const std::string& method : comparison.methods) {
+        const json* p = paper_cell(paper, method, kAcrossGroup, "stability");
+        if (p != nullptr)
+          out += "| " + method + " (" + paper_label + ") | | " + format_value(p->at("mean").get<double>(), column("stability")) +
+                 " |\n";
+      }
+    }
+  }
+
+  for (const std::string& method : comparison.methods) {
+    if (method == comparison.baseline) continue;
+    out += "\n" + method + " vs " + comparison.baseline +
+           ": Welch's t-test (two-sided) of the difference of means; Cohen's d with the pooled sd.\n\n";
+    out += "| condition | metric | difference [95% CI] | t | df | p | d |\n|---|---|---|---|---|---|---|\n";
+    for (const MetricTest& test : comparison.tests) {
+      if (test.method != method) continue;
+      const MetricColumn& c = column(test.metric);
+      const WelchResult& w = test.welch;
+      std::string difference = format_value(w.mean_difference, c) + " [" + format_value(w.ci95[0], c) + ", " +
+                               format_value(w.ci95[1], c) + "]";
+      if (c.percent) difference += " pp";
+      out += "| " + test.group + " | " + c.label + " | " + difference + " | " + format_plain(w.t, 2) + " | " +
+             format_plain(w.df, 1) + " | " + format_p(w.p) + " | " + format_plain(test.cohens_d, 2) + " |\n";
+    }
+  }
+  if (!paper.is_null()) {
+    out += "\nRows marked (" + paper_label + ") are the paper's numbers, printed beside ours, not ours";
+    if (paper.contains("source")) out += ": " + paper.at("source").get<std::string>();
+    out += ".\n";
+    if (paper.contains("notes"))
+      for (const json& note : paper.at("notes")) out += "- " + note.get<std::string>() + "\n";
+  }
+  return out;
+}
+
+std::string comparison_csv(const Comparison& comparison, const json& paper) {
+  std::string out =
+      "source,method,group,metric,n,mean,sd,ci95_lo,ci95_hi,baseline,difference,difference_ci95_lo,"
+      "difference_ci95_hi,welch_t,welch_df,welch_p,cohens_d\n";
+  for (const Cell& cell : comparison.cells) {
+    const Summary& s = cell.summary;
+    out += "ours," + cell.method + "," + cell.group + "," + cell.metric + "," + std::to_string(s.n) + "," +
+           csv_number(s.mean) + "," + csv_number(s.sd) + "," + csv_number(s.ci95[0]) + "," + csv_number(s.ci95[1]);
+    const auto test = std::find_if(comparison.tests.begin(), comparison.tests.end(), [&](const MetricTest& t) {
+      return t.method == cell.method && t.group == cell.group && t.metric == cell.metric;
+    });
+    if (test == comparison.tests.end()) {
+      out += ",,,,,,,,\n";
+    } else {
+      const WelchResult& w = test->welch;
+      out += "," + comparison.baseline + "," + csv_number(w.mean_difference) + "," + csv_number(w.ci95[0]) + "," +
+             csv_number(w.ci95[1]) + "," + csv_number(w.t) + "," + csv_number(w.df) + "," + csv_number(w.p) + "," +
+             csv_number(test->cohens_d) + "\n";
+    }
+  }
+  if (!paper.is_null()) {
+    for (const auto& [method, groups] : paper.at("methods").items())
+      for (const auto& [group, metrics] : groups.items())
+        for (const auto& [metric, v] : metrics.items())
+          out += "paper," + method + "," + group + "," + metric + ",," + csv_number(v.at("mean").get<double>()) + "," +
+                 (v.contains("sd") ? csv_number(v.at("sd").get<double>()) : std::string()) + ",,,,,,,,,,\n";
+  }
+  return out;
+}
+
+void validate_paper_numbers(const json& paper, const std::string& file) {
+  if (!paper.is_object()) json_detail::throw_mismatch(file, "", "an object {\"label\", \"methods\", ...}", paper);
+  reject_unknown_keys(paper, "", {"label", "source", "notes", "methods"}, file);
+  const json* label = json_detail::find(paper, "/label");
+  if (label == nullptr || !label->is_string()) throw InputError(file, "/label", "a string naming the source of the numbers");
+  if (paper.contains("source") && !paper["source"].is_string())
+    json_detail::throw_mismatch(file, "/source", "a string", paper["source"]);
+  if (paper.contains("notes")) {
+    if (!paper["notes"].is_array()) json_detail::throw_mismatch(file, "/notes", "an array of strings", paper["notes"]);
+    for (std::size_t i = 0; i < paper["notes"].size(); ++i)
+      if (!paper["notes"][i].is_string())
+        json_detail::throw_mismatch(file, json_pointer_join("/notes", i), "a string", paper["notes"][i]);
+  }
+  const json* methods = json_detail::find(paper, "/methods");
+  if (methods == nullptr || !methods->is_object())
+    throw InputError(file, "/methods", "an object {method: {condition: {metric: {\"mean\", \"sd\"}}}}");
+  std::vector<std::string> known;
+  for (const MetricColumn& c : kColumns) known.push_back(c.key);
+  for (const auto& [method, groups] : methods->items()) {
+    const std::string mp = json_pointer_join("/methods", method);
+    if (!groups.is_object()) json_detail::throw_mismatch(file, mp, "an object {condition: {metric: ...}}", groups);
+    for (const auto& [group, metrics] : groups.items()) {
+      const std::string gp = json_pointer_join(mp, group);
+      if (!metrics.is_object()) json_detail::throw_mismatch(file, gp, "an object {metric: {\"mean\", \"sd\"}}", metrics);
+      reject_unknown_keys(metrics, gp, known, file);
+      for (const auto& [metric, v] : metrics.items()) {
+        const std::string vp = json_pointer_join(gp, metric);
+        if (!v.is_object()) json_detail::throw_mismatch(file, vp, "an object {\"mean\": x, \"sd\": y}", v);
+        reject_unknown_keys(v, vp, {"mean", "sd"}, file);
+        if (!v.contains("mean") || !v["mean"].is_number())
+          throw InputError(file, vp + "/mean", "a number");
+        if (v.contains("sd") && !v["sd"].is_number()) json_detail::throw_mismatch(file, vp + "/sd", "a number", v["sd"]);
+      }
+    }
+  }
+}
+
+}  // namespace cpo::eval

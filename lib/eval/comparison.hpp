@@ -1,0 +1,110 @@
+#pragma once
+/// Results tables over seeds (DESIGN.md §3 "Metrics"): cpo-eval documents of several methods,
+/// one per (run, condition), become per-metric summaries (n, mean ± sd, 95% CI), the derived
+/// per-run metrics (return kept under a shift, stability = σ of return across conditions), and
+/// Welch t-tests with Cohen's d of every method against a baseline. cpo-compare prints it as
+/// Markdown, CSV or JSON; scripts/driving_shift.sh builds its table with it.
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "core/json.hpp"
+#include "eval/statistics.hpp"
+
+namespace cpo::eval {
+
+/// One cpo-eval --json document: one run (a seed) of one method under one condition.
+struct EvalDocument {
+  std::string method;
+  std::string file;  ///< where it was read from (errors name it)
+  json document;
+};
+
+/// Reads `file` as the EvalDocument of `method` (InputError when it is missing or not JSON).
+EvalDocument read_eval_document(const std::string& method, const std::string& file);
+
+/// The group that holds the per-run metrics computed across a run's conditions.
+inline constexpr const char* kAcrossGroup = "across";
+
+/// A metric of the tables: where cpo-eval puts it (per condition), or how it is derived.
+struct MetricColumn {
+  std::string key;        ///< its key in the JSON document and the CSV ("return", "cfs", ...)
+  std::string label;      ///< its table header
+  std::string pointer;    ///< where a cpo-eval document holds it ("" for a derived metric)
+  bool percent = false;   ///< a fraction printed × 100 as a percentage
+  int decimals = 2;       ///< printed digits after the point (of the percentage when percent)
+};
+
+/// Every metric, in table order: return, success_rate, collision_rate, cfs (present when the
+/// documents have it), latency_mean_ms, latency_p50_ms, latency_p99_ms, then the derived return_kept
+/// (return under a condition / return under the reference condition, per run; not defined for
+/// the reference condition itself) and, in the "across" group, stability (the sample sd of a
+/// run's returns over all its conditions).
+std::span<const MetricColumn> metric_columns();
+
+struct ComparisonOptions {
+  std::string baseline;                        ///< the method tests compare against ("": the first)
+  std::string reference_condition = "train";   ///< the denominator of return_kept
+};
+
+/// The values of one metric of one method in one group (a condition, or "across"), one per run.
+struct Cell {
+  std::string method;
+  std::string group;
+  std::string metric;
+  std::vector<double> values;
+  Summary summary;
+};
+
+/// Welch's test of one metric: method − baseline.
+struct MetricTest {
+  std::string method;
+  std::string group;
+  std::string metric;
+  WelchResult welch;                     ///< NaN fields when a side has fewer than 2 values
+  double cohens_d = kUndefinedStatistic;
+};
+
+struct Comparison {
+  std::vector<std::string> methods;     ///< in the order given
+  std::vector<std::string> groups;      ///< conditions in first-seen order, then "across"
+  std::vector<std::string> metrics;     ///< the metric_columns() keys present
+  std::string baseline;
+  std::string reference_condition;
+  std::vector<std::vector<std::string>> runs;  ///< per method, its run identities (sorted)
+  std::vector<Cell> cells;              ///< every (method, group, metric) with values
+  std::vector<MetricTest> tests;        ///< every non-baseline method × cell of the baseline
+
+  /// The cell, or nullptr when it has no values.
+  const Cell* find(const std::string& method, const std::string& group, const std::string& metric) const;
+};
+
+/// Builds the comparison. A run is identified by the document's "run" (cpo-eval --run) or,
+/// without one, by its file. InputError (naming the file and pointer) for a document without
+/// "condition" or a required metric, a (method, run, condition) given twice, an unknown
+/// baseline, or a method with no document.
+Comparison compare(std::span<const EvalDocument> documents, const ComparisonOptions& options);
+
+/// {"methods": {m: {group: {metric: {"n", "mean", "sd", "ci95": [lo, hi], "values": [...]}}}},
+///  "tests": {"<m>_vs_<baseline>": {group: {metric: {"difference", "ci95", "t", "df", "p",
+///  "cohens_d"}}}}, "baseline", "reference_condition", "runs": {m: [...]}} plus "paper" when
+/// `paper` is not null (the numbers a paper reports, shown beside ours, never as ours).
+json comparison_to_json(const Comparison& comparison, const json& paper = nullptr);
+
+/// The Markdown report: a per-condition table (mean ± sd [95% CI] over n runs), the
+/// across-conditions table, and one test table per non-baseline method; the paper's rows
+/// (when given) are labelled as the paper's.
+std::string comparison_markdown(const Comparison& comparison, const json& paper = nullptr);
+
+/// One rectangular CSV, one row per (source, method, group, metric): source,method,group,metric,
+/// n,mean,sd,ci95_lo,ci95_hi,baseline,difference,difference_ci95_lo,difference_ci95_hi,welch_t,
+/// welch_df,welch_p,cohens_d (test columns empty for the baseline and the paper's rows).
+std::string comparison_csv(const Comparison& comparison, const json& paper = nullptr);
+
+/// Checks the paper-numbers document (configs/paper/*.json): {"label": "...", "methods":
+/// {m: {group: {metric: {"mean": x, "sd": y}}}}} with optional "source" and "notes"; InputError
+/// (naming `file`) otherwise.
+void validate_paper_numbers(const json& paper, const std::string& file);
+
+}  // namespace cpo::eval

@@ -1,0 +1,157 @@
+#!/usr/bin/env bash
+# WeatherShift on the driving tier (issue 6): trains PPO (configs/driving_ppo.json) and CPO
+# (configs/driving_cpo.json) in the `train` condition, evaluates every run on `train` and
+# `monsoon` with the causal explainer on (so the decision latency includes the explanation, for
+# both methods alike) and CFS measured per condition, and tabulates the runs with cpo-compare:
+# mean ± sd, 95% CI, return kept under the shift, stability, and a Welch t-test CPO vs PPO per
+# column, with the paper's numbers printed beside ours and labelled as the paper's.
+#
+# Usage: scripts/driving_shift.sh [--quick] [--json] [--out DIR]
+#   default   5 seeds x 1,000,000 steps per method, 100 evaluation episodes per condition
+#   --quick   3 seeds x 16,384 steps, 10 episodes (a smoke run for CI: a minute or two)
+#   --json    print cpo-compare's JSON document on stdout (progress and the table go to stderr)
+#   --out DIR where runs and tables go (default runs/driving_shift, or runs/driving_shift-quick)
+# Env: CPO_BUILD_DIR (default build), SHIFT_SEEDS (e.g. "1 2 3"), SHIFT_STEPS, SHIFT_EPISODES,
+#      SHIFT_JOBS (runs trained/evaluated at once, default 2; each uses one thread).
+# Writes DIR/table.md, DIR/table.csv, DIR/table.json, DIR/goals.md and DIR/timing.tsv.
+# Rerunning with the same DIR resumes: finished trainings and evaluations are kept, a killed
+# training continues from its last checkpoint (cpo-train --resume), a killed evaluation is redone.
+# Exit status: 0 when every run trained and evaluated (the research goals may be missed: they
+# are reported, not enforced), 1 on a failed run, 2 on bad usage.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+bin="${CPO_BUILD_DIR:-$root/build}/bin"
+
+quick=0 json=0 out=""
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --quick) quick=1 ;;
+    --json) json=1 ;;
+    --out)
+      [[ $# -ge 2 ]] || { echo "driving_shift: --out needs a directory" >&2; exit 2; }
+      out="$2"
+      shift
+      ;;
+    *) echo "usage: $0 [--quick] [--json] [--out DIR]" >&2; exit 2 ;;
+  esac
+  shift
+done
+if [[ $quick -eq 1 ]]; then
+  seeds=(${SHIFT_SEEDS:-1 2 3}); steps="${SHIFT_STEPS:-16384}"; episodes="${SHIFT_EPISODES:-10}"
+  out="${out:-$root/runs/driving_shift-quick}"
+else
+  seeds=(${SHIFT_SEEDS:-1 2 3 4 5}); steps="${SHIFT_STEPS:-1000000}"; episodes="${SHIFT_EPISODES:-100}"
+  out="${out:-$root/runs/driving_shift}"
+fi
+jobs_max="${SHIFT_JOBS:-2}"
+conditions=(train monsoon)
+methods=(ppo cpo)
+for tool in cpo-train cpo-eval cpo-compare; do
+  [[ -x "$bin/$tool" ]] || { echo "driving_shift: $bin/$tool is missing; build first (scripts/build.sh)" >&2; exit 2; }
+done
+command -v jq >/dev/null || { echo "driving_shift: jq is needed (scripts/setup.sh installs it)" >&2; exit 2; }
+mkdir -p "$out"
+log() { echo "driving_shift: $*" >&2; }
+
+# The jobs below run in the background under `|| touch`, where bash ignores `set -e`: every
+# step that can fail says `|| return 1` itself.
+
+# train METHOD SEED: trains $out/METHOD-seedSEED unless its result exists; resumes a killed run.
+train() {
+  local method="$1" seed="$2" run="$out/$1-seed$2"
+  [[ -s "$run.train.json" ]] && return 0
+  local start=$SECONDS
+  if [[ -f "$run/config.json" ]]; then
+    log "resuming $run"
+    "$bin/cpo-train" --resume "$run" --threads 1 --json --log-level warn >"$run.train.json.tmp" || return 1
+  else
+    rm -rf "$run"
+    "$bin/cpo-train" --config "$root/configs/driving_$method.json" --seed "$seed" \
+      --set "/train/total_steps=$steps" --threads 1 --out "$run" --json --log-level warn >"$run.train.json.tmp" \
+      || return 1
+  fi
+  mv "$run.train.json.tmp" "$run.train.json" || return 1
+  log "trained $run in $((SECONDS - start)) s ($(jq -r '.sps | floor' "$run.train.json") steps/s)"
+}
+
+# evaluate METHOD SEED: every condition of one run (sequentially: they share the run directory).
+evaluate() {
+  local run="$out/$1-seed$2" condition
+  for condition in "${conditions[@]}"; do
+    [[ -s "$run/eval-$condition.json" ]] && continue
+    rm -f "$run/traces.jsonl"
+    "$bin/cpo-eval" --run "$run" --shift "$condition" --episodes "$episodes" --explain --json \
+      --log-level warn --out "$run/eval-$condition.json.tmp" >/dev/null || return 1
+    mv "$run/traces.jsonl" "$run/traces-$condition.jsonl" || return 1
+    mv "$run/eval-$condition.json.tmp" "$run/eval-$condition.json" || return 1
+  done
+}
+
+# in_parallel FUNCTION: FUNCTION METHOD SEED for every method and seed, $jobs_max at a time;
+# fails when any of them failed (each job leaves a marker: exit statuses of jobs that `wait -n`
+# has not seen are easy to lose).
+in_parallel() {
+  local function="$1" method seed
+  rm -f "$out/.failed"
+  for method in "${methods[@]}"; do
+    for seed in "${seeds[@]}"; do
+      while [[ $(jobs -rp | wc -l) -ge $jobs_max ]]; do wait -n || true; done
+      { "$function" "$method" "$seed" || touch "$out/.failed"; } &
+    done
+  done
+  wait
+  [[ ! -e "$out/.failed" ]]
+}
+
+log "${#seeds[@]} seeds x $steps steps per method, $episodes episodes per condition, into $out"
+t0=$SECONDS
+in_parallel train || { log "a training failed"; exit 1; }
+t1=$SECONDS
+in_parallel evaluate || { log "an evaluation failed"; exit 1; }
+t2=$SECONDS
+printf 'stage\tseconds\nscript_train\t%d\nscript_evaluate\t%d\n' $((t1 - t0)) $((t2 - t1)) >"$out/timing.tsv"
+for method in "${methods[@]}"; do
+  for seed in "${seeds[@]}"; do
+    # The run's own training time (this process's loop), stable across resumed invocations.
+    printf '%s-seed%s\t%.0f\n' "$method" "$seed" \
+      "$(jq '.global_step / .sps' "$out/$method-seed$seed.train.json")" >>"$out/timing.tsv"
+  done
+done
+
+compare_args=()
+for method in "${methods[@]}"; do
+  compare_args+=(--method "$method")
+  for seed in "${seeds[@]}"; do
+    for condition in "${conditions[@]}"; do compare_args+=("$out/$method-seed$seed/eval-$condition.json"); done
+  done
+done
+"$bin/cpo-compare" "${compare_args[@]}" --baseline ppo --reference-condition train \
+  --paper "$root/configs/paper/driving_shift.json" --markdown "$out/table.md" --csv "$out/table.csv" \
+  --json --log-level warn >"$out/table.json.tmp"
+mv "$out/table.json.tmp" "$out/table.json"
+
+# The issue's goal figures (the paper's claims), checked on our numbers; reported, not enforced.
+jq -r '
+  def m(method; group; metric): .methods[method][group][metric].mean;
+  def row(name; value; goal; met): "| \(name) | \(value) | \(goal) | \(if met then "met" else "missed" end) |";
+  (m("cpo"; "monsoon"; "collision_rate")) as $cc | (m("ppo"; "monsoon"; "collision_rate")) as $pc
+  | (m("cpo"; "train"; "cfs")) as $cf | (m("ppo"; "train"; "cfs")) as $pf
+  | (m("cpo"; "train"; "return")) as $cr | (m("ppo"; "train"; "return")) as $pr
+  | (m("cpo"; "monsoon"; "return_kept")) as $kept
+  | "| goal (the paper'"'"'s claim) | ours | target | |", "|---|---|---|---|",
+    row("CPO collision rate under monsoon vs PPO'"'"'s"; "\($cc * 1000 | round / 10)% vs \($pc * 1000 | round / 10)%";
+        "<= 0.5x"; ($cc <= 0.5 * $pc)),
+    row("CFS(CPO) on train, and above CFS(PPO)"; "\($cf * 1000 | round / 1000) vs \($pf * 1000 | round / 1000)";
+        ">= 0.85 and > PPO"; ($cf >= 0.85 and $cf > $pf)),
+    row("CPO return on train / PPO return on train"; "\($cr / $pr * 1000 | round / 10)%"; ">= 95%"; ($cr >= 0.95 * $pr)),
+    row("CPO return kept under monsoon"; "\($kept * 1000 | round / 10)%"; ">= 85%"; ($kept >= 0.85))
+' "$out/table.json" >"$out/goals.md"
+
+summary="$(printf '%s\n\nGoals:\n\n%s\n\nTime: training %d s, evaluation %d s in this invocation (per-run training seconds in %s).\n' \
+  "$(cat "$out/table.md")" "$(cat "$out/goals.md")" $((t1 - t0)) $((t2 - t1)) "$out/timing.tsv")"
+if [[ $json -eq 1 ]]; then
+  echo "$summary" >&2
+  cat "$out/table.json"
+else
+  echo "$summary"
+fi
