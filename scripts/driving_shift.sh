@@ -133,18 +133,23 @@ mv "$out/table.json.tmp" "$out/table.json"
 # The issue's goal figures (the paper's claims), checked on our numbers; reported, not enforced.
 jq -r '
   def m(method; group; metric): .methods[method][group][metric].mean;
-  def row(name; value; goal; met): "| \(name) | \(value) | \(goal) | \(if met then "met" else "missed" end) |";
+  def pct: if . == null then "n/a" else "\(. * 1000 | round / 10)%" end;
+  def num: if . == null then "n/a" else "\(. * 1000 | round / 1000)" end;
+  def verdict(met): if met == null then "n/a" elif met then "met" else "missed" end;
+  def row(name; value; goal; met): "| \(name) | \(value) | \(goal) | \(verdict(met)) |";
+  def known(a; b): a != null and b != null;
   (m("cpo"; "monsoon"; "collision_rate")) as $cc | (m("ppo"; "monsoon"; "collision_rate")) as $pc
   | (m("cpo"; "train"; "cfs")) as $cf | (m("ppo"; "train"; "cfs")) as $pf
   | (m("cpo"; "train"; "return")) as $cr | (m("ppo"; "train"; "return")) as $pr
   | (m("cpo"; "monsoon"; "return_kept")) as $kept
   | "| goal (the paper'"'"'s claim) | ours | target | |", "|---|---|---|---|",
-    row("CPO collision rate under monsoon vs PPO'"'"'s"; "\($cc * 1000 | round / 10)% vs \($pc * 1000 | round / 10)%";
-        "<= 0.5x"; ($cc <= 0.5 * $pc)),
-    row("CFS(CPO) on train, and above CFS(PPO)"; "\($cf * 1000 | round / 1000) vs \($pf * 1000 | round / 1000)";
-        ">= 0.85 and > PPO"; ($cf >= 0.85 and $cf > $pf)),
-    row("CPO return on train / PPO return on train"; "\($cr / $pr * 1000 | round / 10)%"; ">= 95%"; ($cr >= 0.95 * $pr)),
-    row("CPO return kept under monsoon"; "\($kept * 1000 | round / 10)%"; ">= 85%"; ($kept >= 0.85))
+    row("CPO collision rate under monsoon vs PPO'"'"'s"; "\($cc | pct) vs \($pc | pct)"; "<= 0.5x";
+        (if known($cc; $pc) then $cc <= 0.5 * $pc else null end)),
+    row("CFS(CPO) on train, and above CFS(PPO)"; "\($cf | num) vs \($pf | num)"; ">= 0.85 and > PPO";
+        (if known($cf; $pf) then $cf >= 0.85 and $cf > $pf else null end)),
+    row("CPO return on train / PPO return on train"; (if known($cr; $pr) and $pr > 0 then $cr / $pr else null end | pct);
+        ">= 95%"; (if known($cr; $pr) then $cr >= 0.95 * $pr else null end)),
+    row("CPO return kept under monsoon"; ($kept | pct); ">= 85%"; (if $kept == null then null else $kept >= 0.85 end))
 ' "$out/table.json" >"$out/goals.md"
 
 summary="$(printf '%s\n\nGoals:\n\n%s\n\nTime: training %d s, evaluation %d s in this invocation (per-run training seconds in %s).\n' \

@@ -10,6 +10,7 @@
 #include "core/error.hpp"
 #include "core/json.hpp"
 #include "core/run_dir.hpp"
+#include "eval/episodes.hpp"
 #include "explain/attribution.hpp"
 #include "rl/experiment_config.hpp"
 #include "rl/ppo.hpp"
@@ -32,17 +33,6 @@ void print_contributions(const CfsResult& result) {
     std::printf("%-24s %10.4f %12.4f %12.4f %12.4f\n", c.variable.c_str(), c.cfs_loss, c.row_distance, c.policy_mass,
                 c.truth_mass);
   }
-}
-
-Eigen::VectorXd random_action(const cpo::rl::EnvSpec& spec, cpo::Rng& rng) {
-  if (spec.action_kind == cpo::rl::ActionKind::discrete)
-    return Eigen::VectorXd::Constant(1, static_cast<double>(rng.below(static_cast<std::uint64_t>(spec.action_count))));
-  Eigen::VectorXd action(spec.action_size());
-  for (Eigen::Index j = 0; j < action.size(); ++j) {
-    const cpo::rl::Feature& f = spec.action[static_cast<std::size_t>(j)];
-    action(j) = rng.uniform(f.low, f.high);
-  }
-  return action;
 }
 
 }  // namespace
@@ -88,22 +78,14 @@ int main(int argc, char** argv) {
     std::unique_ptr<cpo::rl::Env> env;
     std::optional<cpo::rl::TrainedPolicy> trained;
     ExplainPolicy policy;
-    ActFn act;
+    std::unique_ptr<Agent> agent;
     std::string label;
     if (!run_path.empty()) {
       trained.emplace(cpo::rl::load_trained_policy(cpo::open_run_dir(run_path)));
-      if (trained->policy->recurrent())
-        throw InputError(run_path, "/policy/type", "an mlp policy (recurrent policies are not explained yet)");
       env = cpo::rl::make_experiment_env(trained->config, condition);
-      policy = actor_critic_policy(*trained->policy, trained->normalizer, env->spec());
-      cpo::rl::ActorCritic& actor = *trained->policy;
-      const cpo::rl::ObservationNormalizer& normalizer = trained->normalizer;
-      act = [&actor, &normalizer](const cpo::rl::Env&, const Eigen::VectorXd& obs, cpo::Rng&) {
-        cpo::rl::PolicyOutput out;
-        std::vector<Eigen::MatrixXd> hidden;
-        actor.act(normalizer.normalize(obs.transpose()), hidden, Eigen::MatrixXd::Zero(1, 1), nullptr, out);
-        return Eigen::VectorXd(out.actions.row(0).transpose());
-      };
+      auto acting = std::make_unique<cpo::eval::PolicyAgent>(*trained, /*deterministic=*/true, options.seed);
+      policy = acting->explain_policy(env->spec());
+      agent = std::move(acting);
       label = "causal:" + run_path;
     } else {
       if (policy_name.empty()) throw InputError(kCommandLine, "--policy", "reference or random with --env");
@@ -111,18 +93,14 @@ int main(int argc, char** argv) {
       if (!condition.empty()) env->set_condition(condition);
       if (policy_name == "reference") {
         policy = scm_controller_policy(ground_truth_scm(*env), env->spec());
-        act = [](const cpo::rl::Env& e, const Eigen::VectorXd&, cpo::Rng&) {
-          const std::optional<Eigen::VectorXd> action = e.reference_action();
-          if (!action) throw InputError(kCommandLine, "--policy", "an env with a reference controller");
-          return *action;
-        };
+        agent = std::make_unique<cpo::eval::ReferenceAgent>(*env);
       } else {
         policy = constant_policy(env->spec());
-        act = [](const cpo::rl::Env& e, const Eigen::VectorXd&, cpo::Rng& rng) { return random_action(e.spec(), rng); };
+        agent = std::make_unique<cpo::eval::RandomAgent>(options.seed);
       }
       label = "causal:" + policy_name;
     }
-    const CfsReport report = measure_cfs(*env, policy, act, options, label);
+    const CfsReport report = measure_cfs(*env, policy, *agent, options, label);
     if (common.json) {
       json result = cfs_to_json(report.cfs);
       result["env"] = env->spec().name;

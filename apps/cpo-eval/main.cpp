@@ -37,7 +37,9 @@ void print_summary(const cpo::json& report) {
 }
 
 /// Wraps an agent: every decision is explained causally (docs/cfs.md) and written to
-/// traces.jsonl, inside act(), so the latency cpo-eval measures includes the explanation.
+/// traces.jsonl, inside act(), so the latency cpo-eval measures includes the explanation. The
+/// explanation comes first: `policy` views the inner agent's decision before it acts (a recurrent
+/// agent's state is then still h_{t-1}).
 class ExplainingAgent final : public cpo::eval::Agent {
  public:
   ExplainingAgent(cpo::eval::Agent& inner, cpo::explain::CausalExplainer& explainer,
@@ -49,12 +51,11 @@ class ExplainingAgent final : public cpo::eval::Agent {
     step_ = 0;
   }
   Eigen::VectorXd act(const Eigen::VectorXd& obs, const cpo::rl::Env& env) override {
-    Eigen::VectorXd action = inner_.act(obs, env);
     cpo::json record = cpo::explain::explanation_to_json(explainer_.explain(env, env.scm_values(), policy_, rng_));
     record["episode"] = episode_ - 1;
     record["step"] = step_++;
     traces_.write(record);
-    return action;
+    return inner_.act(obs, env);
   }
 
  private:
@@ -113,15 +114,14 @@ int main(int argc, char** argv) {
       cpo::eval::PolicyAgent agent(trained, use_mode, seed);
       const cpo::eval::EvalOptions options{episodes > 0 ? episodes : trained.config.eval.episodes, seed,
                                            trained.config.ppo.gamma};
-      const bool explainable = env->ground_truth_scm().has_value() && !trained.policy->recurrent();
-      if (explain && !explainable)
-        throw cpo::InputError("--explain", "", "a run of an mlp policy on an env with a ground-truth SCM");
+      const bool explainable = env->ground_truth_scm().has_value();
+      if (explain && !explainable) throw cpo::InputError("--explain", "", "a run on an env with a ground-truth SCM");
       std::optional<cpo::explain::CausalExplainer> explainer;
       std::optional<cpo::explain::ExplainPolicy> view;
       if (explainable) {
         explainer.emplace(cpo::explain::ground_truth_scm(*env), env->spec(),
                           cpo::explain::default_explainer_options(env->spec()));
-        view = cpo::explain::actor_critic_policy(*trained.policy, trained.normalizer, env->spec());
+        view = agent.explain_policy(env->spec());
       }
       if (explain) {
         ExplainingAgent explaining(agent, *explainer, *view, run.traces_jsonl(), seed);
@@ -134,10 +134,8 @@ int main(int argc, char** argv) {
         cpo::explain::CfsRunOptions cfs_options;
         cfs_options.episodes = std::min(kCfsEpisodes, options.episodes);
         cfs_options.seed = seed;
-        const cpo::explain::CfsReport cfs = cpo::explain::measure_cfs(
-            *env, *view,
-            [&agent](const cpo::rl::Env& e, const Eigen::VectorXd& obs, cpo::Rng&) { return agent.act(obs, e); },
-            cfs_options, "causal:" + run.root.string());
+        const cpo::explain::CfsReport cfs =
+            cpo::explain::measure_cfs(*env, *view, agent, cfs_options, "causal:" + run.root.string());
         report["cfs"] = cfs.cfs.cfs;
         report["cfs_states"] = cfs.states;
       }
@@ -174,9 +172,8 @@ int main(int argc, char** argv) {
         cpo::explain::CfsRunOptions cfs_options;
         cfs_options.episodes = std::min(kCfsEpisodes, count);
         cfs_options.seed = seed;
-        const cpo::explain::CfsReport cfs = cpo::explain::measure_cfs(
-            *env, view, [&agent](const cpo::rl::Env& e, const Eigen::VectorXd& obs, cpo::Rng&) { return agent->act(obs, e); },
-            cfs_options, "causal:" + policy_kind);
+        const cpo::explain::CfsReport cfs =
+            cpo::explain::measure_cfs(*env, view, *agent, cfs_options, "causal:" + policy_kind);
         report["cfs"] = cfs.cfs.cfs;
         report["cfs_states"] = cfs.states;
       }

@@ -45,16 +45,14 @@ DrivingEnv::DrivingEnv(const std::string& condition, WorldParams world)
     : spec_(make_spec(world)), sim_(std::move(world)) {
   register_driving_mechanisms();
   set_condition(condition);
-  condition_ = pending_condition_;
 }
 
 void DrivingEnv::set_condition(const std::string& condition) {
   rl::require_condition(spec_, condition);
-  pending_condition_ = condition;
+  condition_ = condition;
 }
 
 Eigen::VectorXd DrivingEnv::reset(std::uint64_t seed) {
-  condition_ = pending_condition_;
   sim_.reset(condition_params(condition_), seed);
   values_ = sim_.scm_values();
   episode_over_ = false;

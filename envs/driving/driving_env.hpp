@@ -44,8 +44,7 @@ class DrivingEnv final : public rl::Env {
   Eigen::VectorXd render(const Values& values) const;
 
   rl::EnvSpec spec_;
-  std::string condition_;
-  std::string pending_condition_;
+  std::string condition_;  // selected (rl::Env::condition()); the sim took its parameters at reset
   DrivingSim sim_;
   Values values_{};
   bool episode_over_ = true;

@@ -10,7 +10,9 @@
 namespace cpo::eval {
 
 PolicyAgent::PolicyAgent(rl::TrainedPolicy& trained, bool deterministic, std::uint64_t seed)
-    : trained_(trained), deterministic_(deterministic), rng_(Rng::stream(seed, 7)) {}
+    : trained_(trained), deterministic_(deterministic), rng_(Rng::stream(seed, 7)) {
+  begin_episode();  // a valid state for explain_policy() before the first episode
+}
 
 void PolicyAgent::begin_episode() {
   hidden_ = trained_.policy->initial_hidden(1);
@@ -30,6 +32,10 @@ Eigen::VectorXd PolicyAgent::act(const Eigen::VectorXd& obs, const rl::Env& env)
     }
   }
   return action;
+}
+
+explain::ExplainPolicy PolicyAgent::explain_policy(const rl::EnvSpec& spec) const {
+  return explain::actor_critic_policy(*trained_.policy, trained_.normalizer, spec, &hidden_);
 }
 
 Eigen::VectorXd RandomAgent::act(const Eigen::VectorXd& /*obs*/, const rl::Env& env) {

@@ -10,28 +10,29 @@
 #include "core/json.hpp"
 #include "core/rng.hpp"
 #include "eval/statistics.hpp"
+#include "explain/explainer.hpp"
 #include "rl/env.hpp"
 #include "rl/ppo.hpp"
 
 namespace cpo::eval {
 
-/// Something that picks actions: a trained policy, the env's reference controller, random.
-class Agent {
- public:
-  virtual ~Agent() = default;
-  /// Called before the first step of every episode (recurrent state is reset here).
-  virtual void begin_episode() {}
-  /// The action to pass to env.step() for the raw observation `obs` of `env`'s current state.
-  virtual Eigen::VectorXd act(const Eigen::VectorXd& obs, const rl::Env& env) = 0;
-};
+/// Something that picks actions (declared beside the explainer, which acts with it too).
+using explain::Agent;
 
 /// A trained policy: normalizes the observation with the run's frozen statistics, then takes the
-/// mode (deterministic) or a sample; continuous actions are clipped to the env's bounds.
+/// mode (deterministic) or a sample; continuous actions are clipped to the env's bounds. A
+/// recurrent policy carries its hidden state from step to step and resets it in begin_episode().
 class PolicyAgent final : public Agent {
  public:
+  /// `trained` must outlive the agent.
   PolicyAgent(rl::TrainedPolicy& trained, bool deterministic, std::uint64_t seed);
   void begin_episode() override;
   Eigen::VectorXd act(const Eigen::VectorXd& obs, const rl::Env& env) override;
+  /// The explainer's view of this agent's decisions: the policy's mean (or probabilities) at the
+  /// hidden state the next act() starts from (h_{t-1}; zero at an episode's start), so an
+  /// explanation made before act() is of the decision act() takes. It reads the agent's state:
+  /// valid while the agent exists and is not moved.
+  explain::ExplainPolicy explain_policy(const rl::EnvSpec& spec) const;
 
  private:
   rl::TrainedPolicy& trained_;

@@ -170,12 +170,12 @@ scm::Scm ground_truth_scm(const rl::Env& env) {
   return scm::load_scm(*spec, "<ground truth of " + env.spec().name + ">");
 }
 
-CfsReport measure_cfs(rl::Env& env, const ExplainPolicy& policy, const ActFn& act, const CfsRunOptions& options,
+CfsReport measure_cfs(rl::Env& env, const ExplainPolicy& policy, Agent& agent, const CfsRunOptions& options,
                       const std::string& source) {
   const auto start = std::chrono::steady_clock::now();
   CausalExplainer explainer(ground_truth_scm(env), env.spec(), options.explainer);
   const ExplainPolicy reference = scm_controller_policy(explainer.scm(), env.spec());
-  Rng noise = Rng::stream(options.seed, 0x63f5), acting = Rng::stream(options.seed, 0xac7);
+  Rng noise = Rng::stream(options.seed, 0x63f5);
   const auto variables = static_cast<Eigen::Index>(explainer.observed_variables().size());
   Eigen::MatrixXd policy_sum = Eigen::MatrixXd::Zero(variables, static_cast<Eigen::Index>(policy.outputs.size()));
   Eigen::MatrixXd truth_sum = Eigen::MatrixXd::Zero(variables, static_cast<Eigen::Index>(reference.outputs.size()));
@@ -183,6 +183,7 @@ CfsReport measure_cfs(rl::Env& env, const ExplainPolicy& policy, const ActFn& ac
   double returns = 0.0;
   for (int episode = 0; episode < options.episodes; ++episode) {
     Eigen::VectorXd obs = env.reset(options.seed + static_cast<std::uint64_t>(episode));
+    agent.begin_episode();
     for (int t = 0;; ++t) {
       if (t % options.state_stride == 0) {
         const Eigen::VectorXd values = env.scm_values();
@@ -190,7 +191,7 @@ CfsReport measure_cfs(rl::Env& env, const ExplainPolicy& policy, const ActFn& ac
         truth_sum += explainer.effects(env, values, reference, noise);
         ++report.states;
       }
-      const rl::Step step = env.step(act(env, obs, acting));
+      const rl::Step step = env.step(agent.act(obs, env));
       returns += step.reward;
       obs = step.obs;
       if (step.terminated || step.truncated) break;

@@ -5,7 +5,6 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <filesystem>
-#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -68,9 +67,6 @@ nlohmann::json cfs_to_json(const CfsResult& result);
 /// The env's ground-truth SCM (InputError naming the env when it has none).
 scm::Scm ground_truth_scm(const rl::Env& env);
 
-/// How the acting policy picks the env action from the raw observation.
-using ActFn = std::function<Eigen::VectorXd(const rl::Env& env, const Eigen::VectorXd& obs, Rng& rng)>;
-
 struct CfsRunOptions {
   int episodes = 5;
   int state_stride = 5;        ///< every stride-th step of an episode is an explained state
@@ -88,11 +84,12 @@ struct CfsReport {
   double seconds = 0.0;
 };
 
-/// Plays `options.episodes` episodes of `env` with `act`, and at every stride-th state extracts
-/// the causal effects of `policy` and of the env's reference controller (the action
-/// mechanisms of its ground-truth SCM), averaging each into an attribution matrix; returns
-/// both and their CFS. `source` labels the policy's matrix.
-CfsReport measure_cfs(rl::Env& env, const ExplainPolicy& policy, const ActFn& act, const CfsRunOptions& options,
+/// Plays `options.episodes` episodes of `env` with `agent`, and at every stride-th state, before
+/// the agent acts on it, extracts the causal effects of `policy` (the view of the agent's
+/// decisions, e.g. PolicyAgent::explain_policy()) and of the env's reference controller (the
+/// action mechanisms of its ground-truth SCM), averaging each into an attribution matrix;
+/// returns both and their CFS. `source` labels the policy's matrix.
+CfsReport measure_cfs(rl::Env& env, const ExplainPolicy& policy, Agent& agent, const CfsRunOptions& options,
                       const std::string& source);
 
 }  // namespace cpo::explain

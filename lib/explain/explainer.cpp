@@ -93,8 +93,16 @@ std::vector<std::string> action_output_names(const rl::EnvSpec& spec) {
 }
 
 ExplainPolicy actor_critic_policy(rl::ActorCritic& policy, const rl::ObservationNormalizer& normalizer,
-                                  const rl::EnvSpec& spec) {
-  if (policy.recurrent()) throw std::invalid_argument("actor_critic_policy: recurrent policies are not supported");
+                                  const rl::EnvSpec& spec, const std::vector<Eigen::MatrixXd>* hidden) {
+  if (policy.recurrent() && hidden == nullptr)
+    throw std::invalid_argument("actor_critic_policy: a recurrent policy needs the hidden state of the agent that acts");
+  // Every row starts from h_{t-1}: one copy per row, so the agent's own state never moves.
+  const auto batch_hidden = [&policy, hidden](Eigen::Index rows) {
+    std::vector<Eigen::MatrixXd> batch;
+    if (policy.recurrent())
+      for (const Eigen::MatrixXd& layer : *hidden) batch.push_back(layer.replicate(rows, 1));
+    return batch;
+  };
   ExplainPolicy view;
   view.outputs = action_output_names(spec);
   view.discrete = spec.action_kind == rl::ActionKind::discrete;
@@ -107,10 +115,10 @@ ExplainPolicy actor_critic_policy(rl::ActorCritic& policy, const rl::Observation
       low(static_cast<Eigen::Index>(j)) = spec.action[j].low;
       high(static_cast<Eigen::Index>(j)) = spec.action[j].high;
     }
-    view.evaluate = [&policy, &normalizer, low, high](const Eigen::MatrixXd& obs, const Eigen::MatrixXd&) {
+    view.evaluate = [&policy, &normalizer, batch_hidden, low, high](const Eigen::MatrixXd& obs, const Eigen::MatrixXd&) {
       rl::PolicyOutput out;
-      std::vector<Eigen::MatrixXd> hidden;
-      policy.act(normalizer.normalize(obs), hidden, Eigen::MatrixXd::Zero(obs.rows(), 1), nullptr, out);
+      std::vector<Eigen::MatrixXd> state = batch_hidden(obs.rows());
+      policy.act(normalizer.normalize(obs), state, Eigen::MatrixXd::Zero(obs.rows(), 1), nullptr, out);
       // The env executes the clipped action, so effects are measured on it.
       for (Eigen::Index j = 0; j < out.actions.cols(); ++j)
         out.actions.col(j) = out.actions.col(j).cwiseMax(low(j)).cwiseMin(high(j));
@@ -118,14 +126,17 @@ ExplainPolicy actor_critic_policy(rl::ActorCritic& policy, const rl::Observation
     };
   } else {
     const int count = spec.action_count;
-    view.evaluate = [&policy, &normalizer, count](const Eigen::MatrixXd& obs, const Eigen::MatrixXd&) {
+    view.evaluate = [&policy, &normalizer, batch_hidden, count](const Eigen::MatrixXd& obs, const Eigen::MatrixXd&) {
       const Eigen::MatrixXd normalized = normalizer.normalize(obs);
+      const Eigen::MatrixXd no_reset = Eigen::MatrixXd::Zero(obs.rows(), 1);
       Eigen::MatrixXd probabilities(obs.rows(), count);
       nn::Tape tape;
       for (int k = 0; k < count; ++k) {
         tape.clear();
+        const Eigen::MatrixXd actions = Eigen::MatrixXd::Constant(obs.rows(), 1, k);
         const rl::PolicyEvaluation evaluation =
-            policy.evaluate(tape, normalized, Eigen::MatrixXd::Constant(obs.rows(), 1, k));
+            policy.recurrent() ? policy.evaluate_sequences(tape, {normalized}, batch_hidden(obs.rows()), {no_reset}, actions)
+                               : policy.evaluate(tape, normalized, actions);
         probabilities.col(k) = evaluation.log_probs.value().col(0).array().exp();
       }
       return probabilities;

@@ -41,11 +41,15 @@ struct ExplainPolicy {
 std::vector<std::string> action_output_names(const rl::EnvSpec& spec);
 
 /// A trained actor-critic acting deterministically (the Gaussian mean or the action
-/// probabilities) on observations normalized with `normalizer`. MLP policies only (a recurrent
-/// policy's explanation would need its hidden state; std::invalid_argument). `policy` and
-/// `normalizer` must outlive the result.
+/// probabilities) on observations normalized with `normalizer`. A recurrent policy's decision at
+/// step t also depends on the state h_{t-1} its episode so far left (docs/cfs.md "Recurrent
+/// policies"): `hidden` points to it, one 1 x H matrix per layer, kept up to date by the agent
+/// that acts (eval::PolicyAgent::explain_policy), and every row of a batch is evaluated from a
+/// copy of it — the same history, a different present; the agent's state is not changed.
+/// Required for a recurrent policy (std::invalid_argument), ignored for an MLP. `policy`,
+/// `normalizer` and `*hidden` must outlive the result.
 ExplainPolicy actor_critic_policy(rl::ActorCritic& policy, const rl::ObservationNormalizer& normalizer,
-                                  const rl::EnvSpec& spec);
+                                  const rl::EnvSpec& spec, const std::vector<Eigen::MatrixXd>* hidden = nullptr);
 
 /// The reference controller: the action mechanisms of `scm` (the ground-truth SCM's annotated
 /// controller) evaluated on each row of SCM values, with their noise at its mean. Continuous
@@ -60,6 +64,19 @@ ExplainPolicy observation_policy(std::function<Eigen::VectorXd(const Eigen::Vect
 /// A policy whose action distribution ignores the state (a uniform random policy): the midpoint
 /// of each bounded dimension, or 1/count per discrete action. Its causal effects are all zero.
 ExplainPolicy constant_policy(const rl::EnvSpec& spec);
+
+/// Something that picks actions, episode after episode: a trained policy, the env's reference
+/// controller, a random policy (lib/eval/episodes.hpp has them). cpo-eval and measure_cfs explain
+/// its decision at a state before calling act() on that state, so that a recurrent agent still
+/// holds the state h_{t-1} its explanation is made at.
+class Agent {
+ public:
+  virtual ~Agent() = default;
+  /// Called before the first step of every episode (recurrent state is reset here).
+  virtual void begin_episode() {}
+  /// The action to pass to env.step() for the raw observation `obs` of `env`'s current state.
+  virtual Eigen::VectorXd act(const Eigen::VectorXd& obs, const rl::Env& env) = 0;
+};
 
 /// A thresholded event on a continuous action dimension, reported as a probability in
 /// counterfactuals and sentences (e.g. braking = accel < 0).

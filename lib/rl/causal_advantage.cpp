@@ -226,12 +226,14 @@ CausalTerms CausalAdvantage::causal_terms(const RolloutBuffer& rollout) {
     terms.observational = kernel_regression(actions, terms.interventional, silverman_bandwidth(actions),
                                             spec_.action_kind == ActionKind::discrete);
   } else {
-    if (policy_ == nullptr) throw std::logic_error("CausalAdvantage: the policy estimator needs attach_policy()");
+    if (policy_ == nullptr) throw std::logic_error("CausalAdvantage: the policy estimator needs bind_policy() (PpoTrainer calls it)");
     Eigen::MatrixXd starts(rollout.num_steps * rollout.num_envs, 1);
     for (Eigen::Index t = 0; t < rollout.num_steps; ++t)
       for (Eigen::Index i = 0; i < rollout.num_envs; ++i) starts(rollout.row(t, i), 0) = rollout.episode_starts(t, i);
     terms.observational = Eigen::VectorXd::Zero(actions.rows());
     PolicyOutput sampled;
+    // π(·|s_t) exactly as it acted: the stored observations are the normalized ones it saw, and a
+    // recurrent policy takes one step from the stored h_{t-1}, reset where an episode started.
     for (int m = 0; m < config_.policy_samples; ++m) {
       std::vector<Eigen::MatrixXd> hidden = rollout.hidden;
       policy_->act(rollout.obs, hidden, starts, &rng_, sampled);

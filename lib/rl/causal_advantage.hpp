@@ -74,9 +74,10 @@ class CausalAdvantage final : public AdvantageCorrection {
   /// The correction a CPO experiment config asks for (its /cpo section, on its env).
   static std::shared_ptr<CausalAdvantage> from_experiment(const ExperimentConfig& config);
 
-  /// The `policy` estimator samples actions from `policy` (not owned); needed before the first
-  /// correction when observational == policy.
-  void attach_policy(ActorCritic* policy) { policy_ = policy; }
+  /// The `policy` estimator samples actions from `policy` (not owned) at the rollout's stored
+  /// (normalized) observations and recurrent states; PpoTrainer binds the policy it trains.
+  /// Needed before the first correction when observational == policy.
+  void bind_policy(ActorCritic& policy) override { policy_ = &policy; }
 
   /// A += λ · normalize(Φ), logging causal/phi_mean, causal/phi_sd (before normalization),
   /// causal/interventional_mean, causal/observational_mean and causal/seconds. λ = 0: nothing.

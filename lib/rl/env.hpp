@@ -64,13 +64,16 @@ class Env {
   /// by the env to its bounds; discrete: action(0) is the index.
   virtual Step step(const Eigen::VectorXd& action) = 0;
 
-  /// Selects a named condition (takes effect at the next reset). Throws InputError for an
-  /// unknown name, listing the known ones.
+  /// Selects a named condition; it takes effect at the next reset (an episode in progress keeps
+  /// its dynamics). Throws InputError for an unknown name, listing the known ones.
   virtual void set_condition(const std::string& condition) = 0;
+  /// The selected condition: the last set_condition's (the constructor's before any), i.e. the
+  /// one the next reset() uses — and the current episode's, unless set_condition was called
+  /// during it. So an env reports the condition it was configured with before its first reset.
   virtual const std::string& condition() const = 0;
 
-  /// The ground-truth SCM (DESIGN.md §3 spec format) for the current condition, or nullopt
-  /// for envs without one (calibration envs).
+  /// The ground-truth SCM (DESIGN.md §3 spec format) of condition(): the SCM that generates the
+  /// episodes reset from now on; nullopt for envs without one (calibration envs).
   virtual std::optional<nlohmann::json> ground_truth_scm() const { return std::nullopt; }
   /// Current value of every SCM variable, in the order of ground_truth_scm()["variables"].
   virtual Eigen::VectorXd scm_values() const { return {}; }

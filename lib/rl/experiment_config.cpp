@@ -66,14 +66,51 @@ void declare_ppo_experiment(ConfigSchema& schema) {
   schema.boolean("/eval/deterministic", eval.deterministic, "act with the mode of the policy instead of sampling");
 }
 
+void declare_tune_section(ConfigSchema& schema) {
+  const TuneConfig tune;
+  schema.section("/tune", "λ tuning (cpo-train --tune-lambda): Bayesian optimization of /cpo/lambda over short runs");
+  schema.integer("/tune/trials", tune.trials, "short runs in all, the initial design included (cpo-train --tune-budget) (1)")
+      .in(2, 256);
+  schema.integer("/tune/initial_points", tune.initial_points,
+                 "space-filling trials before the GP proposes: lambda_min, lambda_max, the middle, ... (1)")
+      .in(2, 64);
+  schema.integer("/tune/steps", tune.steps, "env steps of every trial run (steps)").at_least(1);
+  schema.number("/tune/lambda_min", tune.lambda_min, "lower end of the λ search interval (1)").at_least(0);
+  schema.number("/tune/lambda_max", tune.lambda_max, "upper end of the λ search interval (1)").above(0);
+  schema.number("/tune/gamma", tune.gamma, "weight γ of L_causal = 1 − CFS beside L_reward = −normalized return (1)")
+      .at_least(0);
+  schema.integer("/tune/episodes", tune.episodes, "deterministic evaluation episodes per trial (1)").in(1, 100000);
+  schema.number("/tune/xi", tune.xi, "expected-improvement exploration margin (objective units)").at_least(0);
+}
+
 const ConfigSchema& ppo_experiment_schema() {
   static const ConfigSchema schema = [] {
     ConfigSchema built;
     declare_ppo_experiment(built);
     declare_cpo_section(built);  // /cpo/lambda = 0 by default: a PPO config stays PPO
+    declare_tune_section(built);
     return built;
   }();
   return schema;
+}
+
+TuneConfig parse_tune_section(const json& resolved, const std::string& file) {
+  TuneConfig tune;
+  tune.trials = json_at<int>(resolved, "/tune/trials", file);
+  tune.initial_points = json_at<int>(resolved, "/tune/initial_points", file);
+  tune.steps = json_at<std::int64_t>(resolved, "/tune/steps", file);
+  tune.lambda_min = json_at<double>(resolved, "/tune/lambda_min", file);
+  tune.lambda_max = json_at<double>(resolved, "/tune/lambda_max", file);
+  tune.gamma = json_at<double>(resolved, "/tune/gamma", file);
+  tune.episodes = json_at<int>(resolved, "/tune/episodes", file);
+  tune.xi = json_at<double>(resolved, "/tune/xi", file);
+  if (tune.trials < tune.initial_points) {
+    throw InputError(file, "/tune/trials", "at least /tune/initial_points = " + std::to_string(tune.initial_points));
+  }
+  if (!(tune.lambda_min < tune.lambda_max)) {
+    throw InputError(file, "/tune/lambda_max", "a number above /tune/lambda_min = " + format_number(tune.lambda_min));
+  }
+  return tune;
 }
 
 ExperimentConfig parse_experiment(const json& resolved, const std::string& file) {

@@ -65,11 +65,30 @@ struct ExperimentConfig {
   std::int64_t num_iterations() const { return train.total_steps / batch_size(); }
 };
 
+/// The λ tuning of `cpo-train --tune-lambda` (/tune, DESIGN.md §3): Bayesian optimization of
+/// /cpo/lambda over short runs, minimizing −normalized return + γ·(1 − CFS).
+struct TuneConfig {
+  int trials = 8;               ///< short runs in all (the budget), the initial design included
+  int initial_points = 3;       ///< space-filling trials (λ_min, λ_max, the middle, ...) before the GP
+  std::int64_t steps = 100000;  ///< env steps of every trial run
+  double lambda_min = 0.0;
+  double lambda_max = 2.0;
+  double gamma = 1.0;           ///< weight of L_causal = 1 − CFS beside L_reward = −normalized return
+  int episodes = 20;            ///< deterministic evaluation episodes per trial
+  double xi = 0.01;             ///< expected-improvement margin (objective units)
+};
+
 /// Declares /env, /train, /ppo, /policy and /eval in `schema`.
 void declare_ppo_experiment(ConfigSchema& schema);
+/// Declares the /tune section (TuneConfig's fields, with its defaults).
+void declare_tune_section(ConfigSchema& schema);
 /// The schema of every experiment, built once: declare_ppo_experiment plus CPO's /cpo section
-/// (declare_cpo_section; /cpo/lambda = 0 by default, so a PPO config trains PPO exactly).
+/// (declare_cpo_section; /cpo/lambda = 0 by default, so a PPO config trains PPO exactly) and the
+/// /tune section of its λ tuning.
 const ConfigSchema& ppo_experiment_schema();
+/// The typed /tune section; InputError(file, pointer, ...) when trials < initial_points or
+/// lambda_max <= lambda_min.
+TuneConfig parse_tune_section(const json& resolved, const std::string& file);
 
 /// The typed view of a resolved config; throws InputError(file, pointer, ...) for combinations
 /// the schema cannot express (minibatches that do not divide the batch, an unknown condition).

@@ -129,6 +129,7 @@ PpoTrainer::PpoTrainer(const ExperimentConfig& config, ThreadPool* pool, std::sh
   Rng init_rng = Rng::stream(config.train.seed, 3);
   policy_ = std::make_unique<ActorCritic>(config.policy, envs_.spec(), init_rng);
   parameters_ = policy_->parameters();
+  if (correction_) correction_->bind_policy(*policy_);
   shards_.resize(kGradientShards);
   shards_[0].parameters = parameters_;
   for (std::size_t s = 1; s < shards_.size(); ++s) {

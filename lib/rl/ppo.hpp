@@ -61,6 +61,10 @@ class AdvantageCorrection {
   virtual ~AdvantageCorrection() = default;
   /// Adjusts rollout.advantages in place; appends the metrics it wants logged to `metrics`.
   virtual void correct_advantages(RolloutBuffer& rollout, VectorEnv& envs, MetricsRow& metrics) = 0;
+  /// Receives the policy PpoTrainer trains (the one that acted in every rollout it will be
+  /// given), once, from the trainer's constructor. The trainer owns it; restore() changes its
+  /// parameters in place, so the reference stays valid for the trainer's lifetime.
+  virtual void bind_policy(ActorCritic& /*policy*/) {}
   /// Adds the correction's state to a checkpoint (tensors/header under its own prefix).
   virtual void save_state(nn::TensorArchive& /*archive*/) const {}
   /// Restores what save_state wrote.

@@ -11,6 +11,7 @@
 
 #include "core/json.hpp"
 #include "run_binary.hpp"
+#include "eval/episodes.hpp"
 #include "explain/attribution.hpp"
 #include "explain/explainer.hpp"
 #include "scm/scm.hpp"
@@ -59,9 +60,8 @@ TEST(CfsDriving, FogOnlyPolicyScoresLow) {
   cpo::explain::CfsRunOptions options;
   options.episodes = 1;
   options.state_stride = 20;
-  const cpo::explain::CfsReport report = cpo::explain::measure_cfs(
-      *env, fog, [](const cpo::rl::Env& e, const Eigen::VectorXd&, cpo::Rng&) { return *e.reference_action(); },
-      options, "causal:fog");
+  cpo::eval::ReferenceAgent reference(*env);
+  const cpo::explain::CfsReport report = cpo::explain::measure_cfs(*env, fog, reference, options, "causal:fog");
   EXPECT_LT(report.cfs.cfs, 0.3);
 }
 

@@ -85,9 +85,10 @@ void write_eval(const fs::path& path, const std::string& run, const std::string&
 
 TEST(CpoCompare, TablesFromFilesAndClearErrors) {
   const fs::path dir = scratch("compare");
-  for (int s = 0; s < 3; ++s) {
-    write_eval(dir / ("a" + std::to_string(s) + ".json"), "a" + std::to_string(s), "train", 1.0 + s);
-    write_eval(dir / ("b" + std::to_string(s) + ".json"), "b" + std::to_string(s), "train", 2.0 + s);
+  for (const std::string name : {"0", "1", "2"}) {
+    const double s = std::stod(name);
+    write_eval(dir / ("a" + name + ".json"), "a" + name, "train", 1.0 + s);
+    write_eval(dir / ("b" + name + ".json"), "b" + name, "train", 2.0 + s);
   }
   const std::string files_a = (dir / "a0.json").string() + " " + (dir / "a1.json").string() + " " + (dir / "a2.json").string();
   const std::string files_b = (dir / "b0.json").string() + " " + (dir / "b1.json").string() + " " + (dir / "b2.json").string();

@@ -48,6 +48,19 @@ inline nlohmann::json crossing_scm(double detection_sd = 0.0) {
         {"reward", {{"type", "linear"}, {"coef", {{"accel", 0.5}, {"ped_vy", -0.1}}}, {"intercept", 0.0}, {"noise", none}}}}}};
 }
 
+/// The SCM values of a crossing-world state (what env.scm_values() reports there).
+inline Eigen::VectorXd crossing_state(double fog_density, double distance, double lateral_speed) {
+  Eigen::VectorXd v = Eigen::VectorXd::Zero(kCrossingVars);
+  v(fog) = fog_density;
+  v(ped_x) = distance;
+  v(ped_vy) = lateral_speed;
+  v(visibility) = 60.0 - 45.0 * fog_density;
+  v(detected) = v(visibility) - distance > 0.0 ? 1.0 : 0.0;
+  v(accel) = std::clamp(0.01 * distance - 0.3 * lateral_speed - 0.2, -1.0, 1.0);
+  v(reward) = 0.5 * v(accel) - 0.1 * lateral_speed;
+  return v;
+}
+
 class CrossingWorld final : public rl::Env {
  public:
   explicit CrossingWorld(double detection_sd = 0.0) : detection_sd_(detection_sd) {

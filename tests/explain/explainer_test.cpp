@@ -12,19 +12,7 @@ namespace cpo::explain {
 namespace {
 
 using testing::CrossingWorld;
-
-/// The SCM values of a crossing-world state (what env.scm_values() reports there).
-Eigen::VectorXd crossing_state(double fog, double ped_x, double ped_vy) {
-  Eigen::VectorXd v = Eigen::VectorXd::Zero(testing::kCrossingVars);
-  v(testing::fog) = fog;
-  v(testing::ped_x) = ped_x;
-  v(testing::ped_vy) = ped_vy;
-  v(testing::visibility) = 60.0 - 45.0 * fog;
-  v(testing::detected) = v(testing::visibility) - ped_x > 0.0 ? 1.0 : 0.0;
-  v(testing::accel) = std::clamp(0.01 * ped_x - 0.3 * ped_vy - 0.2, -1.0, 1.0);
-  v(testing::reward) = 0.5 * v(testing::accel) - 0.1 * ped_vy;
-  return v;
-}
+using testing::crossing_state;
 
 int row_of(const CausalExplainer& explainer, const std::string& name) {
   const auto& names = explainer.observed_variables();
@@ -45,7 +33,10 @@ ExplainPolicy fog_only_policy() {
 }
 
 /// Acts with the env's reference controller.
-Eigen::VectorXd act_reference(const rl::Env& env, const Eigen::VectorXd&, Rng&) { return *env.reference_action(); }
+class ReferenceActor final : public Agent {
+ public:
+  Eigen::VectorXd act(const Eigen::VectorXd&, const rl::Env& env) override { return *env.reference_action(); }
+};
 
 TEST(Explainer, ReferenceEffectsAreTheControllerSlopesTimesTheSteps) {
   CrossingWorld env;
@@ -171,6 +162,7 @@ TEST(Explainer, ScmControllerMatchesTheEnvsReferenceAction) {
 TEST(Cfs, ReferenceControllerScoresOne) {
   CrossingWorld env;
   const ExplainPolicy reference = scm_controller_policy(ground_truth_scm(env), env.spec());
+  ReferenceActor act_reference;
   const CfsReport report = measure_cfs(env, reference, act_reference, CfsRunOptions{}, "causal:reference");
   EXPECT_GT(report.states, 10);
   EXPECT_NEAR(report.cfs.cfs, 1.0, 1e-12);
@@ -180,6 +172,7 @@ TEST(Cfs, ReferenceControllerScoresOne) {
 TEST(Cfs, FogOnlyPolicyScoresLowAndAPedestrianReaderHigh) {
   CrossingWorld env;
   const ExplainPolicy fog = fog_only_policy();
+  ReferenceActor act_reference;
   const CfsReport fog_report = measure_cfs(env, fog, act_reference, CfsRunOptions{}, "causal:fog");
   EXPECT_LT(fog_report.cfs.cfs, 0.1);
   // Its whole distance comes from attributing everything to fog and nothing to the pedestrian.

@@ -1,9 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <functional>
 #include <memory>
+#include <numbers>
 
 #include "core/error.hpp"
 #include "nn/layers.hpp"
@@ -276,7 +278,7 @@ TEST(CausalAdvantage, PolicyEstimatorAveragesTheScmOverPolicyActions) {
   cpo.policy_samples = 4000;
   CausalAdvantage correction(cpo, env);
   EXPECT_THROW(correction.causal_terms(product_rollout({1.0, 0.0, 2.0, -1.0}, {0.5, 0.5, -0.5, 1.0})), std::logic_error);
-  correction.attach_policy(&trainer.policy());
+  correction.bind_policy(trainer.policy());
 
   RolloutBuffer rollout = product_rollout({1.0, 0.0, 2.0, -1.0}, {0.5, 0.5, -0.5, 1.0});
   for (Eigen::Index r = 0; r < 4; ++r) rollout.obs(r, 0) = rollout.scm_values(r, 0);  // norm_obs is off
@@ -300,6 +302,108 @@ TEST(CausalAdvantage, PolicyEstimatorAveragesTheScmOverPolicyActions) {
     EXPECT_NEAR(terms.observational(r), c * clipped / kDraws, 0.03 * std::abs(c)) << "row " << r;
   }
 }
+
+/// A CPO config on ProductWorld whose correction uses the `policy` estimator.
+ExperimentConfig policy_estimator_config(const std::string& policy_type) {
+  register_product_world();
+  json user = {{"env", {{"name", "product_world"}}},
+               {"train", {{"total_steps", 3 * 2 * 32}, {"num_envs", 2}, {"seed", 3}}},
+               {"ppo", {{"num_steps", 32}, {"num_minibatches", 2}, {"update_epochs", 2}, {"learning_rate", 3e-3},
+                        {"norm_obs", true}}},
+               {"policy", {{"type", policy_type}, {"hidden", {8}}, {"gru_units", 8}, {"seq_len", 8}, {"init_log_std", -1.0}}},
+               {"cpo", {{"lambda", 0.5}, {"observational", "policy"}}}};
+  return parse_experiment(ppo_experiment_schema().resolve(user, "test.json"), "test.json");
+}
+
+/// E[clip(X, -1, 1)] for X ~ N(mu, sigma).
+double clipped_gaussian_mean(double mu, double sigma) {
+  const auto cdf = [](double z) { return 0.5 * std::erfc(-z / std::sqrt(2.0)); };
+  const auto pdf = [](double z) { return std::exp(-0.5 * z * z) / std::sqrt(2.0 * std::numbers::pi); };
+  const double a = (-1.0 - mu) / sigma, b = (1.0 - mu) / sigma;
+  return -cdf(a) + (1.0 - cdf(b)) + mu * (cdf(b) - cdf(a)) + sigma * (pdf(a) - pdf(b));
+}
+
+/// Runs the policy estimator inside the trainer (between GAE and the update, with the policy the
+/// trainer binds) and compares it with c_t·E[clip(a)], a ~ N(μ_t, σ): the exact value for R = A·C,
+/// with μ_t replayed step by step through each env's stored observations from its first stored
+/// recurrent state, i.e. independently of the stored per-step states the estimator reads.
+class ReplayedPolicyEstimator final : public AdvantageCorrection {
+ public:
+  explicit ReplayedPolicyEstimator(std::shared_ptr<CausalAdvantage> estimator) : estimator_(std::move(estimator)) {}
+  void bind_policy(ActorCritic& policy) override {
+    policy_ = &policy;
+    estimator_->bind_policy(policy);
+  }
+  void correct_advantages(RolloutBuffer& rollout, VectorEnv&, MetricsRow&) override {
+    const CausalTerms terms = estimator_->causal_terms(rollout);
+    double sigma = 0.0;
+    for (nn::Parameter* p : policy_->parameters())
+      if (p->name == "actor/log_std") sigma = std::exp(p->value(0, 0));
+    for (Eigen::Index i = 0; i < rollout.num_envs; ++i) {
+      std::vector<Eigen::MatrixXd> hidden;
+      for (const Eigen::MatrixXd& layer : rollout.hidden) hidden.push_back(layer.row(rollout.row(0, i)));
+      for (Eigen::Index t = 0; t < rollout.num_steps; ++t) {
+        const Eigen::Index r = rollout.row(t, i);
+        PolicyOutput mode;
+        policy_->act(rollout.obs.row(r), hidden, Eigen::MatrixXd::Constant(1, 1, rollout.episode_starts(t, i)), nullptr,
+                     mode);
+        const double c = rollout.scm_values(r, 0);
+        worst = std::max(worst, std::abs(terms.observational(r) - c * clipped_gaussian_mean(mode.actions(0, 0), sigma)));
+      }
+    }
+    ++corrections;
+  }
+  double worst = 0.0;  ///< largest |estimate − exact| over the rows of every rollout
+  int corrections = 0;
+
+ private:
+  std::shared_ptr<CausalAdvantage> estimator_;
+  ActorCritic* policy_ = nullptr;
+};
+
+class PolicyEstimatorInTrainer : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(PolicyEstimatorInTrainer, LogsTheCausalTermAndIsDeterministic) {
+  const ExperimentConfig config = policy_estimator_config(GetParam());
+  PpoTrainer a(config, nullptr, CausalAdvantage::from_experiment(config));
+  PpoTrainer b(config, nullptr, CausalAdvantage::from_experiment(config));
+  ASSERT_EQ(a.policy().recurrent(), std::string(GetParam()) == "gru");
+  while (!a.finished()) {
+    const MetricsRow first = without_timing(a.iterate());
+    const MetricsRow second = without_timing(b.iterate());
+    ASSERT_EQ(first.size(), second.size());
+    for (std::size_t k = 0; k < first.size(); ++k) {
+      EXPECT_EQ(first[k].first, second[k].first);
+      if (!std::isnan(first[k].second)) {
+        EXPECT_EQ(first[k].second, second[k].second) << first[k].first;  // bit-identical
+      }
+    }
+    for (const char* key : {"causal/phi_mean", "causal/phi_sd", "causal/interventional_mean", "causal/observational_mean"}) {
+      const auto found = std::find_if(first.begin(), first.end(), [&](const auto& e) { return e.first == key; });
+      ASSERT_NE(found, first.end()) << key;
+      EXPECT_TRUE(std::isfinite(found->second)) << key;
+    }
+  }
+}
+
+TEST_P(PolicyEstimatorInTrainer, SamplesThePolicyAtTheStatesItActedIn) {
+  ExperimentConfig config = policy_estimator_config(GetParam());
+  CausalAdvantageConfig cpo = parse_cpo_section(config.resolved, config.file);
+  cpo.policy_samples = 4000;
+  ProductWorld env;
+  const auto check = std::make_shared<ReplayedPolicyEstimator>(std::make_shared<CausalAdvantage>(cpo, env));
+  PpoTrainer trainer(config, nullptr, check);
+  // A head of gain 1 (not 0.01) and σ = e^-1, so that E[clip(a)] depends on μ_t, hence on the
+  // observation and the recurrent state.
+  for (nn::Parameter* p : trainer.policy().parameters())
+    if (p->name == "actor/l1/weight") p->value *= 100.0;
+  while (!trainer.finished()) trainer.iterate();
+  EXPECT_EQ(check->corrections, 3);
+  // 4000 draws of clip(a)·c with |c| <= 2 and sd(clip(a)) <= σ: a standard error below 0.012.
+  EXPECT_LT(check->worst, 0.06);
+}
+
+INSTANTIATE_TEST_SUITE_P(Policies, PolicyEstimatorInTrainer, ::testing::Values("mlp", "gru"));
 
 /// Mean undiscounted return of `episodes` episodes of ProductWorld under `act`.
 double mean_return(const std::function<Eigen::VectorXd(const Eigen::VectorXd&)>& act, int episodes) {

@@ -182,6 +182,27 @@ TEST(ClassicEnvs, DeterministicForASeedAndCloneable) {
   }
 }
 
+TEST(ClassicEnvs, ConditionIsTheSelectedOneAndTakesEffectAtTheNextReset) {
+  for (const char* name : {"cartpole", "pendulum"}) {
+    const auto env = rl::make_env(name);
+    const std::string other = env->spec().conditions.at(1);
+    EXPECT_EQ(env->condition(), env->spec().default_condition()) << name;
+    env->reset(5);
+    env->step(action_of(1));
+    const auto unchanged = env->clone();
+    env->set_condition(other);
+    EXPECT_EQ(env->condition(), other) << name << ": the selected one, before any reset";
+    // The episode in progress keeps its dynamics...
+    for (int t = 0; t < 5; ++t) EXPECT_EQ(env->step(action_of(1)).obs, unchanged->step(action_of(1)).obs) << name;
+    // ...and the next one runs in the selected condition.
+    const auto configured = rl::make_env(name);
+    configured->set_condition(other);
+    EXPECT_EQ(trajectory_hash(*env, 8), trajectory_hash(*configured, 8)) << name;
+    EXPECT_NE(trajectory_hash(*env, 8), trajectory_hash(*rl::make_env(name), 8)) << name;
+    EXPECT_EQ(env->condition(), other) << name;
+  }
+}
+
 TEST(ClassicEnvs, ConditionsChangeTheDynamicsAndUnknownOnesAreRejected) {
   for (const char* name : {"cartpole", "pendulum"}) {
     const auto env = rl::make_env(name);

@@ -53,6 +53,29 @@ TEST(DrivingEnv, UnknownConditionIsAnInputError) {
   EXPECT_EQ(rl::make_env("driving", {{"condition", "fog"}})->condition(), "fog");
 }
 
+TEST(DrivingEnv, ConditionIsTheSelectedOneAndTakesEffectAtTheNextReset) {
+  DrivingEnv env;
+  env.set_condition("fog");
+  EXPECT_EQ(env.condition(), "fog") << "the selected condition, before any reset";
+  EXPECT_EQ(*env.ground_truth_scm(), *DrivingEnv("fog").ground_truth_scm()) << "the SCM of condition()";
+  EXPECT_NE(*env.ground_truth_scm(), *DrivingEnv("train").ground_truth_scm());
+  // The episode in progress keeps its dynamics; the next one runs in the selected condition.
+  env.set_condition("train");
+  env.reset(11);
+  for (int i = 0; i < 10; ++i) env.step(*env.reference_action());
+  const std::unique_ptr<rl::Env> unchanged = env.clone();
+  env.set_condition("monsoon");
+  EXPECT_EQ(env.condition(), "monsoon");
+  for (int i = 0; i < 20; ++i) {
+    EXPECT_EQ(env.step(*env.reference_action()).obs, unchanged->step(*unchanged->reference_action()).obs);
+    EXPECT_EQ(env.state_hash(), unchanged->state_hash());
+  }
+  DrivingEnv monsoon("monsoon");
+  EXPECT_EQ(env.reset(12), monsoon.reset(12));
+  EXPECT_EQ(env.scm_values(), monsoon.scm_values());
+  EXPECT_EQ(env.condition(), "monsoon");
+}
+
 TEST(DrivingEnv, SameSeedSameTrajectoryDifferentSeedsDiffer) {
   EXPECT_EQ(trajectory_hash(11), trajectory_hash(11));
   EXPECT_NE(trajectory_hash(11), trajectory_hash(12));
