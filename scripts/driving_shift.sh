@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# WeatherShift on the driving tier (issue 6): trains PPO (configs/driving_ppo.json) and CPO
-# (configs/driving_cpo.json) in the `train` condition, evaluates every run on `train` and
+# WeatherShift on the driving tier (issue 6): trains PPO (configs/driving_ppo.json), CPO with the
+# default kernel estimator of the observational term (configs/driving_cpo.json) and CPO with the
+# `policy` estimator (configs/driving_cpo_policy.json; otherwise the same config) in the `train`
+# condition, evaluates every run on `train` and
 # `monsoon` with the causal explainer on (so the decision latency includes the explanation, for
 # both methods alike) and CFS measured per condition, and tabulates the runs with cpo-compare:
 # mean ± sd, 95% CI, return kept under the shift, stability, and a Welch t-test CPO vs PPO per
-# column, with the paper's numbers printed beside ours and labelled as the paper's.
+# column against PPO, with the paper's numbers printed beside ours and labelled as the paper's.
 #
 # Usage: scripts/driving_shift.sh [--quick] [--json] [--out DIR]
 #   default   5 seeds x 1,000,000 steps per method, 100 evaluation episodes per condition
@@ -45,7 +47,7 @@ else
 fi
 jobs_max="${SHIFT_JOBS:-2}"
 conditions=(train monsoon)
-methods=(ppo cpo)
+methods=(ppo cpo cpo_policy)
 for tool in cpo-train cpo-eval cpo-compare; do
   [[ -x "$bin/$tool" ]] || { echo "driving_shift: $bin/$tool is missing; build first (scripts/build.sh)" >&2; exit 2; }
 done
@@ -130,7 +132,8 @@ done
   --json --log-level warn >"$out/table.json.tmp"
 mv "$out/table.json.tmp" "$out/table.json"
 
-# The issue's goal figures (the paper's claims), checked on our numbers; reported, not enforced.
+# The issue's goal figures (the paper's claims), checked on our numbers for each CPO variant;
+# reported, not enforced.
 jq -r '
   def m(method; group; metric): .methods[method][group][metric].mean;
   def pct: if . == null then "n/a" else "\(. * 1000 | round / 10)%" end;
@@ -138,18 +141,21 @@ jq -r '
   def verdict(met): if met == null then "n/a" elif met then "met" else "missed" end;
   def row(name; value; goal; met): "| \(name) | \(value) | \(goal) | \(verdict(met)) |";
   def known(a; b): a != null and b != null;
-  (m("cpo"; "monsoon"; "collision_rate")) as $cc | (m("ppo"; "monsoon"; "collision_rate")) as $pc
-  | (m("cpo"; "train"; "cfs")) as $cf | (m("ppo"; "train"; "cfs")) as $pf
-  | (m("cpo"; "train"; "return")) as $cr | (m("ppo"; "train"; "return")) as $pr
-  | (m("cpo"; "monsoon"; "return_kept")) as $kept
-  | "| goal (the paper'"'"'s claim) | ours | target | |", "|---|---|---|---|",
-    row("CPO collision rate under monsoon vs PPO'"'"'s"; "\($cc | pct) vs \($pc | pct)"; "<= 0.5x";
-        (if known($cc; $pc) then $cc <= 0.5 * $pc else null end)),
-    row("CFS(CPO) on train, and above CFS(PPO)"; "\($cf | num) vs \($pf | num)"; ">= 0.85 and > PPO";
-        (if known($cf; $pf) then $cf >= 0.85 and $cf > $pf else null end)),
-    row("CPO return on train / PPO return on train"; (if known($cr; $pr) and $pr > 0 then $cr / $pr else null end | pct);
-        ">= 95%"; (if known($cr; $pr) then $cr >= 0.95 * $pr else null end)),
-    row("CPO return kept under monsoon"; ($kept | pct); ">= 85%"; (if $kept == null then null else $kept >= 0.85 end))
+  . as $t
+  | "| method | goal (the paper'"'"'s claim) | ours | target | |", "|---|---|---|---|---|",
+    ($t.methods | keys_unsorted[] | select(. != "ppo")) as $c
+  | ($t | m($c; "monsoon"; "collision_rate")) as $cc | ($t | m("ppo"; "monsoon"; "collision_rate")) as $pc
+  | ($t | m($c; "train"; "cfs")) as $cf | ($t | m("ppo"; "train"; "cfs")) as $pf
+  | ($t | m($c; "train"; "return")) as $cr | ($t | m("ppo"; "train"; "return")) as $pr
+  | ($t | m($c; "monsoon"; "return_kept")) as $kept
+  | ("| \($c) " + row("collision rate under monsoon vs PPO'"'"'s"; "\($cc | pct) vs \($pc | pct)"; "<= 0.5x";
+        (if known($cc; $pc) then $cc <= 0.5 * $pc else null end))),
+    ("| \($c) " + row("CFS on train, and above CFS(PPO)"; "\($cf | num) vs \($pf | num)"; ">= 0.85 and > PPO";
+        (if known($cf; $pf) then $cf >= 0.85 and $cf > $pf else null end))),
+    ("| \($c) " + row("return on train / PPO return on train";
+        (if known($cr; $pr) and $pr > 0 then $cr / $pr else null end | pct); ">= 95%";
+        (if known($cr; $pr) then $cr >= 0.95 * $pr else null end))),
+    ("| \($c) " + row("return kept under monsoon"; ($kept | pct); ">= 85%"; (if $kept == null then null else $kept >= 0.85 end)))
 ' "$out/table.json" >"$out/goals.md"
 
 summary="$(printf '%s\n\nGoals:\n\n%s\n\nTime: training %d s, evaluation %d s in this invocation (per-run training seconds in %s).\n' \
