@@ -12,6 +12,7 @@
 #include "core/log.hpp"
 #include "core/run_dir.hpp"
 #include "eval/episodes.hpp"
+#include "eval/run_evaluation.hpp"
 #include "explain/attribution.hpp"
 #include "rl/experiment_config.hpp"
 
@@ -35,38 +36,6 @@ void print_summary(const cpo::json& report) {
               report.at("cost_rate").get<double>(), report.at("latency_ms").value("mean", 0.0),
               report.at("latency_ms").value("p50", 0.0), report.at("latency_ms").value("p99", 0.0));
 }
-
-/// Wraps an agent: every decision is explained causally (docs/cfs.md) and written to
-/// traces.jsonl, inside act(), so the latency cpo-eval measures includes the explanation. The
-/// explanation comes first: `policy` views the inner agent's decision before it acts (a recurrent
-/// agent's state is then still h_{t-1}).
-class ExplainingAgent final : public cpo::eval::Agent {
- public:
-  ExplainingAgent(cpo::eval::Agent& inner, cpo::explain::CausalExplainer& explainer,
-                  cpo::explain::ExplainPolicy policy, const std::filesystem::path& traces, std::uint64_t seed)
-      : inner_(inner), explainer_(explainer), policy_(std::move(policy)), traces_(traces), rng_(seed) {}
-  void begin_episode() override {
-    inner_.begin_episode();
-    ++episode_;
-    step_ = 0;
-  }
-  Eigen::VectorXd act(const Eigen::VectorXd& obs, const cpo::rl::Env& env) override {
-    cpo::json record = cpo::explain::explanation_to_json(explainer_.explain(env, env.scm_values(), policy_, rng_));
-    record["episode"] = episode_ - 1;
-    record["step"] = step_++;
-    traces_.write(record);
-    return inner_.act(obs, env);
-  }
-
- private:
-  cpo::eval::Agent& inner_;
-  cpo::explain::CausalExplainer& explainer_;
-  cpo::explain::ExplainPolicy policy_;
-  cpo::JsonLinesWriter traces_;
-  cpo::Rng rng_;
-  long episode_ = 0;
-  int step_ = 0;
-};
 
 /// Episodes over which cpo-eval measures CFS (each state of them is explained twice).
 constexpr int kCfsEpisodes = 5;
@@ -107,42 +76,15 @@ int main(int argc, char** argv) {
     cpo::json report;
     if (!run_path.empty()) {
       const cpo::RunDir run = cpo::open_run_dir(run_path);
-      cpo::rl::TrainedPolicy trained = cpo::rl::load_trained_policy(run);
-      const std::unique_ptr<cpo::rl::Env> env = cpo::rl::make_experiment_env(trained.config, shift);
-      const bool use_mode = deterministic || (!stochastic && trained.config.eval.deterministic);
-      const std::uint64_t seed = common.seed.value_or(trained.config.train.seed + 1);
-      cpo::eval::PolicyAgent agent(trained, use_mode, seed);
-      const cpo::eval::EvalOptions options{episodes > 0 ? episodes : trained.config.eval.episodes, seed,
-                                           trained.config.ppo.gamma};
-      const bool explainable = env->ground_truth_scm().has_value();
-      if (explain && !explainable) throw cpo::InputError("--explain", "", "a run on an env with a ground-truth SCM");
-      std::optional<cpo::explain::CausalExplainer> explainer;
-      std::optional<cpo::explain::ExplainPolicy> view;
-      if (explainable) {
-        explainer.emplace(cpo::explain::ground_truth_scm(*env), env->spec(),
-                          cpo::explain::default_explainer_options(env->spec()));
-        view = agent.explain_policy(env->spec());
-      }
-      if (explain) {
-        ExplainingAgent explaining(agent, *explainer, *view, run.traces_jsonl(), seed);
-        report = cpo::eval::report_to_json(cpo::eval::evaluate(*env, explaining, options));
-        report["traces"] = run.traces_jsonl().string();
-      } else {
-        report = cpo::eval::report_to_json(cpo::eval::evaluate(*env, agent, options));
-      }
-      if (explainable) {
-        cpo::explain::CfsRunOptions cfs_options;
-        cfs_options.episodes = std::min(kCfsEpisodes, options.episodes);
-        cfs_options.seed = seed;
-        const cpo::explain::CfsReport cfs =
-            cpo::explain::measure_cfs(*env, *view, agent, cfs_options, "causal:" + run.root.string());
-        report["cfs"] = cfs.cfs.cfs;
-        report["cfs_states"] = cfs.states;
-      }
-      report["run"] = run.root.string();
-      report["global_step"] = trained.global_step;
-      report["deterministic"] = use_mode;
-      report["seed"] = seed;
+      cpo::eval::RunEvaluationOptions options;
+      options.condition = shift;
+      options.episodes = episodes;
+      options.seed = common.seed;
+      if (deterministic) options.deterministic = true;
+      if (stochastic) options.deterministic = false;
+      if (explain) options.traces = run.traces_jsonl();
+      options.cfs_episodes = kCfsEpisodes;
+      report = cpo::eval::evaluate_run(run, options).document;
       cpo::write_json_atomic(run.eval_json(), report);
     } else {
       if (policy_kind.empty()) throw cpo::InputError("--policy", "", "reference or random together with --env");

@@ -8,8 +8,7 @@
 #include "core/error.hpp"
 #include "core/log.hpp"
 #include "core/run_dir.hpp"
-#include "eval/episodes.hpp"
-#include "explain/attribution.hpp"
+#include "eval/run_evaluation.hpp"
 #include "rl/bayes_opt.hpp"
 #include "scm/table.hpp"
 
@@ -104,30 +103,18 @@ void check_or_record_config(const std::filesystem::path& path, const json& resol
 /// cpo-eval --run does it (without --explain: the latency is the policy's decision alone), and
 /// writes the run's eval.json.
 void evaluate_trial(const RunDir& run, int episodes, std::uint64_t seed, LambdaTrial& trial) {
-  rl::TrainedPolicy trained = rl::load_trained_policy(run);
-  const std::unique_ptr<rl::Env> env = rl::make_experiment_env(trained.config);
-  PolicyAgent agent(trained, true, seed);
-  const EvalReport report = evaluate(*env, agent, {episodes, seed, trained.config.ppo.gamma});
-  const explain::ExplainPolicy view = agent.explain_policy(env->spec());
-  explain::CfsRunOptions cfs_options;
-  cfs_options.episodes = std::min(cfs_options.episodes, episodes);
-  cfs_options.seed = seed;
-  const explain::CfsReport cfs = explain::measure_cfs(*env, view, agent, cfs_options, "causal:" + run.root.string());
-
-  json eval_json = report_to_json(report);
-  eval_json["cfs"] = cfs.cfs.cfs;
-  eval_json["cfs_states"] = cfs.states;
-  eval_json["run"] = run.root.string();
-  eval_json["global_step"] = trained.global_step;
-  eval_json["deterministic"] = true;
-  eval_json["seed"] = seed;
-  write_json_atomic(run.eval_json(), eval_json);
-
+  RunEvaluationOptions options;
+  options.episodes = episodes;
+  options.seed = seed;
+  options.deterministic = true;
+  const RunEvaluation evaluation = evaluate_run(run, options);
+  write_json_atomic(run.eval_json(), evaluation.document);
+  const EvalReport& report = evaluation.report;
   trial.return_mean = report.returns.mean;
   trial.return_sd = report.returns.sd;
   trial.success_rate = report.success_rate;
   trial.collision_rate = report.collision_rate;
-  trial.cfs = cfs.cfs.cfs;
+  trial.cfs = evaluation.cfs.value();  // tune_lambda checked that the env has a ground-truth SCM
   trial.latency_p50_ms = report.latency_p50_ms;
   trial.latency_p99_ms = report.latency_p99_ms;
 }

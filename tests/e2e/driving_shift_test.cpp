@@ -33,7 +33,7 @@ TEST(DrivingShift, QuickRunWritesTheTablesAndResumes) {
   const cpo::e2e::BinaryRun first = cpo::e2e::run_command(shift_command(out));
   ASSERT_EQ(first.exit_code, 0) << first.err;
   const json table = json::parse(first.out);
-  for (const char* method : {"ppo", "cpo"}) {
+  for (const char* method : {"ppo", "cpo", "cpo_policy"}) {
     for (const char* condition : {"train", "monsoon"}) {
       for (const char* metric : {"return", "success_rate", "collision_rate", "cfs", "latency_p99_ms"}) {
         const json& cell = table.at("methods").at(method).at(condition).at(metric);
@@ -45,15 +45,19 @@ TEST(DrivingShift, QuickRunWritesTheTablesAndResumes) {
     EXPECT_EQ(table.at("methods").at(method).at("across").at("stability").at("n").get<int>(), 2);
   }
   EXPECT_TRUE(table.at("tests").at("cpo_vs_ppo").at("monsoon").at("collision_rate").contains("p"));
+  EXPECT_TRUE(table.at("tests").at("cpo_policy_vs_ppo").at("train").at("cfs").contains("p"));
   EXPECT_EQ(table.at("paper").at("label"), "paper");
   for (const char* file : {"table.md", "table.csv", "table.json", "goals.md", "timing.tsv",
                            "cpo-seed2/eval-monsoon.json", "ppo-seed1/traces-train.jsonl"})
     EXPECT_TRUE(fs::exists(out / file)) << file;
   const std::string markdown = cpo::read_file(out / "table.md");
   EXPECT_NE(markdown.find("| cpo (paper) | train |"), std::string::npos) << markdown;
-  EXPECT_NE(cpo::read_file(out / "goals.md").find("CPO return kept under monsoon"), std::string::npos);
+  const std::string goals = cpo::read_file(out / "goals.md");
+  EXPECT_NE(goals.find("| cpo | return kept under monsoon"), std::string::npos) << goals;
+  EXPECT_NE(goals.find("| cpo_policy | collision rate under monsoon"), std::string::npos) << goals;
   // The CPO runs really are CPO: their training logged the causal term.
   EXPECT_TRUE(json::parse(cpo::read_file(out / "cpo-seed1.train.json")).at("final").contains("causal/phi_mean"));
+  EXPECT_TRUE(json::parse(cpo::read_file(out / "cpo_policy-seed2.train.json")).at("final").contains("causal/phi_mean"));
   EXPECT_FALSE(json::parse(cpo::read_file(out / "ppo-seed1.train.json")).at("final").contains("causal/phi_mean"));
 
   // A second invocation keeps every finished run and evaluation: the same numbers (latency aside).

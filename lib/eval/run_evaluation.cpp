@@ -1,0 +1,89 @@
+#include "eval/run_evaluation.hpp"
+
+#include <algorithm>
+#include <memory>
+
+#include "core/error.hpp"
+#include "explain/attribution.hpp"
+#include "rl/experiment_config.hpp"
+
+namespace cpo::eval {
+namespace {
+
+/// Wraps an agent: every decision is explained causally (docs/cfs.md) and written to the traces
+/// file inside act(), so the latency the episode runner measures includes the explanation. The
+/// explanation comes first: `policy` views the inner agent's decision before it acts (a
+/// recurrent agent's state is then still h_{t-1}).
+class ExplainingAgent final : public Agent {
+ public:
+  ExplainingAgent(Agent& inner, explain::CausalExplainer& explainer, explain::ExplainPolicy policy,
+                  const std::filesystem::path& traces, std::uint64_t seed)
+      : inner_(inner), explainer_(explainer), policy_(std::move(policy)), traces_(traces), rng_(seed) {}
+  void begin_episode() override {
+    inner_.begin_episode();
+    ++episode_;
+    step_ = 0;
+  }
+  Eigen::VectorXd act(const Eigen::VectorXd& obs, const rl::Env& env) override {
+    json record = explain::explanation_to_json(explainer_.explain(env, env.scm_values(), policy_, rng_));
+    record["episode"] = episode_ - 1;
+    record["step"] = step_++;
+    traces_.write(record);
+    return inner_.act(obs, env);
+  }
+
+ private:
+  Agent& inner_;
+  explain::CausalExplainer& explainer_;
+  explain::ExplainPolicy policy_;
+  JsonLinesWriter traces_;
+  Rng rng_;
+  long episode_ = 0;
+  int step_ = 0;
+};
+
+}  // namespace
+
+RunEvaluation evaluate_run(const RunDir& run, const RunEvaluationOptions& options) {
+  rl::TrainedPolicy trained = rl::load_trained_policy(run);
+  const std::unique_ptr<rl::Env> env = rl::make_experiment_env(trained.config, options.condition);
+  const bool deterministic = options.deterministic.value_or(trained.config.eval.deterministic);
+  const std::uint64_t seed = options.seed.value_or(trained.config.train.seed + 1);
+  PolicyAgent agent(trained, deterministic, seed);
+  const EvalOptions episodes{options.episodes > 0 ? options.episodes : trained.config.eval.episodes, seed,
+                             trained.config.ppo.gamma};
+  const bool explainable = env->ground_truth_scm().has_value();
+  if (options.traces && !explainable) throw InputError("--explain", "", "a run on an env with a ground-truth SCM");
+
+  RunEvaluation result;
+  std::optional<explain::CausalExplainer> explainer;
+  std::optional<explain::ExplainPolicy> view;
+  if (explainable) {
+    explainer.emplace(explain::ground_truth_scm(*env), env->spec(), explain::default_explainer_options(env->spec()));
+    view = agent.explain_policy(env->spec());
+  }
+  if (options.traces) {
+    ExplainingAgent explaining(agent, *explainer, *view, *options.traces, seed);
+    result.report = evaluate(*env, explaining, episodes);
+  } else {
+    result.report = evaluate(*env, agent, episodes);
+  }
+  result.document = report_to_json(result.report);
+  if (options.traces) result.document["traces"] = options.traces->string();
+  if (explainable) {
+    explain::CfsRunOptions cfs_options;
+    cfs_options.episodes = std::min(options.cfs_episodes, episodes.episodes);
+    cfs_options.seed = seed;
+    const explain::CfsReport cfs = explain::measure_cfs(*env, *view, agent, cfs_options, "causal:" + run.root.string());
+    result.cfs = cfs.cfs.cfs;
+    result.document["cfs"] = cfs.cfs.cfs;
+    result.document["cfs_states"] = cfs.states;
+  }
+  result.document["run"] = run.root.string();
+  result.document["global_step"] = trained.global_step;
+  result.document["deterministic"] = deterministic;
+  result.document["seed"] = seed;
+  return result;
+}
+
+}  // namespace cpo::eval

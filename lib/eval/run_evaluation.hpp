@@ -1,0 +1,38 @@
+#pragma once
+/// The evaluation of a trained run (cpo-eval --run, the λ tuning's trials): episodes of the run's
+/// policy under a condition with the metrics of episodes.hpp, its CFS where the env has a
+/// ground-truth SCM, and on request a causal explanation of every decision (written to a traces
+/// file inside the decision, so the measured latency includes it).
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "core/json.hpp"
+#include "core/run_dir.hpp"
+#include "eval/episodes.hpp"
+
+namespace cpo::eval {
+
+struct RunEvaluationOptions {
+  std::string condition;                        ///< "" = the run's /env/condition
+  int episodes = 0;                             ///< 0 = the run's /eval/episodes
+  std::optional<std::uint64_t> seed;            ///< unset: /train/seed + 1 (episodes unseen in training)
+  std::optional<bool> deterministic;            ///< unset: the run's /eval/deterministic
+  std::optional<std::filesystem::path> traces;  ///< explain every decision into this JSON-lines file
+  int cfs_episodes = 5;                         ///< episodes CFS is measured over (at most `episodes`)
+};
+
+struct RunEvaluation {
+  EvalReport report;
+  std::optional<double> cfs;  ///< where the env has a ground-truth SCM
+  /// report_to_json plus "cfs" and "cfs_states" (with a ground-truth SCM), "run", "global_step",
+  /// "deterministic", "seed", and "traces" when every decision was explained: eval.json.
+  json document;
+};
+
+/// Evaluates the run in `run` (load_trained_policy's errors; InputError("--explain", ...) when
+/// traces are asked for on an env without a ground-truth SCM). Writes only the traces file.
+RunEvaluation evaluate_run(const RunDir& run, const RunEvaluationOptions& options);
+
+}  // namespace cpo::eval
