@@ -147,7 +147,9 @@ jq -r '
   | ($t | m($c; "monsoon"; "collision_rate")) as $cc | ($t | m("ppo"; "monsoon"; "collision_rate")) as $pc
   | ($t | m($c; "train"; "cfs")) as $cf | ($t | m("ppo"; "train"; "cfs")) as $pf
   | ($t | m($c; "train"; "return")) as $cr | ($t | m("ppo"; "train"; "return")) as $pr
-  | ($t | m($c; "monsoon"; "return_kept")) as $kept
+  # return kept is defined per run for a positive train return: with fewer runs it is not judged.
+  | (if $t.methods[$c].monsoon.return_kept.n == ($t.runs[$c] | length)
+     then $t | m($c; "monsoon"; "return_kept") else null end) as $kept
   | ("| \($c) " + row("collision rate under monsoon vs PPO'"'"'s"; "\($cc | pct) vs \($pc | pct)"; "<= 0.5x";
         (if known($cc; $pc) then $cc <= 0.5 * $pc else null end))),
     ("| \($c) " + row("CFS on train, and above CFS(PPO)"; "\($cf | num) vs \($pf | num)"; ">= 0.85 and > PPO";
@@ -155,7 +157,8 @@ jq -r '
     ("| \($c) " + row("return on train / PPO return on train";
         (if known($cr; $pr) and $pr > 0 then $cr / $pr else null end | pct); ">= 95%";
         (if known($cr; $pr) then $cr >= 0.95 * $pr else null end))),
-    ("| \($c) " + row("return kept under monsoon"; ($kept | pct); ">= 85%"; (if $kept == null then null else $kept >= 0.85 end)))
+    ("| \($c) " + row("return kept under monsoon (every run)"; ($kept | pct); ">= 85%";
+        (if $kept == null then null else $kept >= 0.85 end)))
 ' "$out/table.json" >"$out/goals.md"
 
 summary="$(printf '%s\n\nGoals:\n\n%s\n\nTime: training %d s, evaluation %d s in this invocation (per-run training seconds in %s).\n' \

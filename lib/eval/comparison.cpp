@@ -267,7 +267,15 @@ std::string comparison_markdown(const Comparison& comparison, const json& paper)
       out += "| " + method + " | " + cond + " | " + std::to_string(first->summary.n) + " |";
       for (const std::string& m : condition_metrics) {
         const Cell* cell = comparison.find(method, cond, m);
-        add_cell(out, cell == nullptr ? std::string("—") : format_summary(cell->summary, column(m), true));
+        if (cell == nullptr) {
+          add_cell(out, "—");
+          continue;
+        }
+        // A metric some runs do not define (return kept of a run whose reference return is not
+        // positive) says over how many runs it was taken.
+        std::string text = format_summary(cell->summary, column(m), true);
+        if (cell->summary.n != first->summary.n) text += " (n = " + std::to_string(cell->summary.n) + ")";
+        add_cell(out, text);
       }
       out += "\n";
     }

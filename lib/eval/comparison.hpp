@@ -92,7 +92,8 @@ Comparison compare(std::span<const EvalDocument> documents, const ComparisonOpti
 /// `paper` is not null (the numbers a paper reports, shown beside ours, never as ours).
 json comparison_to_json(const Comparison& comparison, const json& paper = nullptr);
 
-/// The Markdown report: a per-condition table (mean ± sd [95% CI] over n runs), the
+/// The Markdown report: a per-condition table (mean ± sd [95% CI] over n runs; a cell taken over
+/// fewer runs than its row, such as a return kept that some runs do not define, says its n), the
 /// across-conditions table, and one test table per non-baseline method; the paper's rows
 /// (when given) are labelled as the paper's.
 std::string comparison_markdown(const Comparison& comparison, const json& paper = nullptr);

@@ -17,8 +17,7 @@ using cpo::json;
 namespace fs = std::filesystem;
 
 fs::path scratch(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("cpo_e2e_shift_" + std::to_string(::getpid())) / name;
-  fs::remove_all(dir);
+  const fs::path dir = cpo::e2e::scratch_path("shift", name);
   fs::create_directories(dir);
   return dir;
 }

@@ -18,9 +18,7 @@ using Result = cpo::e2e::BinaryRun;
 constexpr auto& run = cpo::e2e::run_binary;
 
 fs::path scratch(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("cpo_e2e_rec_" + std::to_string(::getpid())) / name;
-  fs::remove_all(dir);
-  return dir;
+  return cpo::e2e::scratch_path("rec", name);
 }
 
 const std::string kConfigs = std::string(CPO_SOURCE_DIR) + "/configs/";

@@ -21,10 +21,7 @@ namespace fs = std::filesystem;
 using Result = cpo::e2e::BinaryRun;
 
 fs::path scratch(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("cpo_e2e_ppo_" + std::to_string(::getpid())) / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir.parent_path());
-  return dir;
+  return cpo::e2e::scratch_path("ppo", name);
 }
 
 /// Runs build/bin/<app> with `args` (already shell-quoted where needed).

@@ -35,4 +35,14 @@ inline BinaryRun run_binary(const std::string& command_line) {
   return run_command(std::string(CPO_BIN_DIR) + "/" + command_line);
 }
 
+/// A fresh path for one test's files, <tmp>/cpo_e2e_<suite>_<pid>/<name>: removed if it exists,
+/// its parent created (per process, so tests running in parallel never share one).
+inline std::filesystem::path scratch_path(const std::string& suite, const std::string& name) {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("cpo_e2e_" + suite + "_" + std::to_string(::getpid())) / name;
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir.parent_path());
+  return dir;
+}
+
 }  // namespace cpo::e2e

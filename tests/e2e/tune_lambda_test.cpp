@@ -22,9 +22,7 @@ using Result = cpo::e2e::BinaryRun;
 constexpr auto& run = cpo::e2e::run_binary;
 
 fs::path scratch(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("cpo_e2e_tune_" + std::to_string(::getpid())) / name;
-  fs::remove_all(dir);
-  return dir;
+  return cpo::e2e::scratch_path("tune", name);
 }
 
 const std::string kCpoConfig = std::string(CPO_SOURCE_DIR) + "/configs/driving_cpo.json";
