@@ -14,7 +14,8 @@
 #   --json    print cpo-compare's JSON document on stdout (progress and the table go to stderr)
 #   --out DIR where runs and tables go (default runs/driving_shift, or runs/driving_shift-quick)
 # Env: CPO_BUILD_DIR (default build), SHIFT_SEEDS (e.g. "1 2 3"), SHIFT_STEPS, SHIFT_EPISODES,
-#      SHIFT_JOBS (runs trained/evaluated at once, default 2; each uses one thread).
+#      SHIFT_JOBS (runs trained/evaluated at once, default 2; each uses one thread),
+#      SHIFT_METHODS (default "ppo cpo cpo_policy": method M trains configs/driving_M.json; ppo first).
 # Writes DIR/table.md, DIR/table.csv, DIR/table.json, DIR/goals.md and DIR/timing.tsv.
 # Rerunning with the same DIR resumes: finished trainings and evaluations are kept, a killed
 # training continues from its last checkpoint (cpo-train --resume), a killed evaluation is redone.
@@ -47,7 +48,12 @@ else
 fi
 jobs_max="${SHIFT_JOBS:-2}"
 conditions=(train monsoon)
-methods=(ppo cpo cpo_policy)
+methods=(${SHIFT_METHODS:-ppo cpo cpo_policy})
+[[ "${methods[0]}" == ppo ]] || { echo "driving_shift: SHIFT_METHODS must start with ppo (the baseline)" >&2; exit 2; }
+for method in "${methods[@]}"; do
+  [[ -f "$root/configs/driving_$method.json" ]] \
+    || { echo "driving_shift: SHIFT_METHODS names $method but configs/driving_$method.json does not exist" >&2; exit 2; }
+done
 for tool in cpo-train cpo-eval cpo-compare; do
   [[ -x "$bin/$tool" ]] || { echo "driving_shift: $bin/$tool is missing; build first (scripts/build.sh)" >&2; exit 2; }
 done

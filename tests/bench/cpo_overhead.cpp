@@ -1,7 +1,7 @@
 /// The training-time overhead of CPO's causal term (issue 6: paper +20.2%, goal <= +10%):
 /// PPO and CPO iterations side by side on the driving config (configs/driving_ppo.json's
 /// hyper-parameters: 8 envs x 256 steps, 10 epochs of 8 minibatches, 128x128 MLP), with the
-/// causal term's own seconds as a counter. Named so that it links cpo::cpo.
+/// causal term's own seconds as a counter, for both estimators of the observational term. Named so that it links cpo::cpo.
 #include <benchmark/benchmark.h>
 
 #include <memory>
@@ -23,13 +23,16 @@ rl::ExperimentConfig driving_config() {
   return rl::parse_experiment(rl::ppo_experiment_schema().resolve(user, "bench"), "bench");
 }
 
-/// Times iterate() of a trainer with (`lambda` > 0) or without the causal advantage.
-void run_iterations(benchmark::State& state, double lambda) {
+/// Times iterate() of a trainer with (`lambda` > 0) or without the causal advantage, whose
+/// observational term uses `estimator`.
+void run_iterations(benchmark::State& state, double lambda,
+                    rl::ObservationalEstimator estimator = rl::ObservationalEstimator::kernel) {
   const rl::ExperimentConfig config = driving_config();
   std::shared_ptr<rl::CausalAdvantage> correction;
   if (lambda > 0.0) {
     rl::CausalAdvantageConfig cpo;
     cpo.lambda = lambda;
+    cpo.observational = estimator;
     correction = std::make_shared<rl::CausalAdvantage>(cpo, *rl::make_experiment_env(config));
   }
   rl::PpoTrainer trainer(config, nullptr, correction);
@@ -44,8 +47,13 @@ void run_iterations(benchmark::State& state, double lambda) {
 
 void BM_PpoIteration(benchmark::State& state) { run_iterations(state, 0.0); }
 void BM_CpoIteration(benchmark::State& state) { run_iterations(state, 0.5); }
+/// The `policy` estimator: policy_samples (4) more batched SCM simulations per iteration.
+void BM_CpoPolicyEstimatorIteration(benchmark::State& state) {
+  run_iterations(state, 0.5, rl::ObservationalEstimator::policy);
+}
 BENCHMARK(BM_PpoIteration)->Unit(benchmark::kMillisecond)->Iterations(4);
 BENCHMARK(BM_CpoIteration)->Unit(benchmark::kMillisecond)->Iterations(4);
+BENCHMARK(BM_CpoPolicyEstimatorIteration)->Unit(benchmark::kMillisecond)->Iterations(4);
 
 }  // namespace
 
