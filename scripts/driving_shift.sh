@@ -1,21 +1,23 @@
 #!/usr/bin/env bash
 # WeatherShift on the driving tier (issue 6): trains PPO (configs/driving_ppo.json), CPO with the
-# default kernel estimator of the observational term (configs/driving_cpo.json) and CPO with the
-# `policy` estimator (configs/driving_cpo_policy.json; otherwise the same config) in the `train`
-# condition, evaluates every run on `train` and
-# `monsoon` with the causal explainer on (so the decision latency includes the explanation, for
-# both methods alike) and CFS measured per condition, and tabulates the runs with cpo-compare:
-# mean ± sd, 95% CI, return kept under the shift, stability, and a Welch t-test CPO vs PPO per
-# column against PPO, with the paper's numbers printed beside ours and labelled as the paper's.
+# default kernel estimator of the observational term (configs/driving_cpo.json), CPO with the
+# `policy` estimator (configs/driving_cpo_policy.json; otherwise the same config) and the latter
+# at the λ the tuner chose (configs/driving_cpo_tuned.json) in the `train` condition; evaluates
+# every run on `train` and `monsoon` with the causal explainer on (so the decision latency includes
+# the explanation, for every method alike) and CFS measured per condition; and tabulates the runs
+# with cpo-compare: mean ± sd, 95% CI, return kept under the shift, stability, and a Welch t-test
+# of each CPO variant against PPO per column, with the paper's numbers printed beside ours and
+# labelled as the paper's.
 #
 # Usage: scripts/driving_shift.sh [--quick] [--json] [--out DIR]
-#   default   5 seeds x 1,000,000 steps per method, 100 evaluation episodes per condition
+#   default   5 seeds x 1,000,000 steps per method (about an hour on 2 cores), 100 evaluation episodes
 #   --quick   3 seeds x 16,384 steps, 10 episodes (a smoke run for CI: a minute or two)
 #   --json    print cpo-compare's JSON document on stdout (progress and the table go to stderr)
 #   --out DIR where runs and tables go (default runs/driving_shift, or runs/driving_shift-quick)
 # Env: CPO_BUILD_DIR (default build), SHIFT_SEEDS (e.g. "1 2 3"), SHIFT_STEPS, SHIFT_EPISODES,
 #      SHIFT_JOBS (runs trained/evaluated at once, default 2; each uses one thread),
-#      SHIFT_METHODS (default "ppo cpo cpo_policy": method M trains configs/driving_M.json; ppo first).
+#      SHIFT_METHODS (default "ppo cpo cpo_policy cpo_tuned": method M trains configs/driving_M.json;
+#      ppo, the baseline, first).
 # Writes DIR/table.md, DIR/table.csv, DIR/table.json, DIR/goals.md and DIR/timing.tsv.
 # Rerunning with the same DIR resumes: finished trainings and evaluations are kept, a killed
 # training continues from its last checkpoint (cpo-train --resume), a killed evaluation is redone.
@@ -48,7 +50,7 @@ else
 fi
 jobs_max="${SHIFT_JOBS:-2}"
 conditions=(train monsoon)
-methods=(${SHIFT_METHODS:-ppo cpo cpo_policy})
+methods=(${SHIFT_METHODS:-ppo cpo cpo_policy cpo_tuned})
 [[ "${methods[0]}" == ppo ]] || { echo "driving_shift: SHIFT_METHODS must start with ppo (the baseline)" >&2; exit 2; }
 for method in "${methods[@]}"; do
   [[ -f "$root/configs/driving_$method.json" ]] \

@@ -32,7 +32,7 @@ TEST(DrivingShift, QuickRunWritesTheTablesAndResumes) {
   const cpo::e2e::BinaryRun first = cpo::e2e::run_command(shift_command(out));
   ASSERT_EQ(first.exit_code, 0) << first.err;
   const json table = json::parse(first.out);
-  for (const char* method : {"ppo", "cpo", "cpo_policy"}) {
+  for (const char* method : {"ppo", "cpo", "cpo_policy", "cpo_tuned"}) {
     for (const char* condition : {"train", "monsoon"}) {
       for (const char* metric : {"return", "success_rate", "collision_rate", "cfs", "latency_p99_ms"}) {
         const json& cell = table.at("methods").at(method).at(condition).at(metric);
