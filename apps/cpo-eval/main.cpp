@@ -3,8 +3,6 @@
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cstdio>
-#include <filesystem>
-#include <optional>
 #include <iostream>
 
 #include "core/app.hpp"
@@ -14,7 +12,7 @@
 #include "eval/episodes.hpp"
 #include "eval/run_evaluation.hpp"
 #include "explain/attribution.hpp"
-#include "rl/experiment_config.hpp"
+#include "rl/env.hpp"
 
 namespace {
 
