@@ -1,24 +1,28 @@
 #!/usr/bin/env bash
-# WeatherShift on the driving tier (issue 6): trains PPO (configs/driving_ppo.json), CPO with the
-# default kernel estimator of the observational term (configs/driving_cpo.json), CPO with the
-# `policy` estimator (configs/driving_cpo_policy.json; otherwise the same config) and the latter
-# at the λ the tuner chose (configs/driving_cpo_tuned.json) in the `train` condition; evaluates
-# every run on `train` and `monsoon` with the causal explainer on (so the decision latency includes
-# the explanation, for every method alike) and CFS measured per condition; and tabulates the runs
-# with cpo-compare: mean ± sd, 95% CI, return kept under the shift, stability, and a Welch t-test
-# of each CPO variant against PPO per column, with the paper's numbers printed beside ours and
-# labelled as the paper's.
+# WeatherShift on the driving tier (issues 6, 10): trains PPO (configs/driving_ppo.json) and CPO
+# (configs/driving_cpo.json: the same config plus its /cpo section) in the `train` condition;
+# evaluates every run on `train`, `monsoon` (heavy rain: low friction) and `decoy` (the spurious
+# fog cue reversed: dense districts clear, sparse ones foggy) with the causal explainer on (so
+# the decision latency includes the explanation, for every method alike) and CFS measured per
+# condition; a method named M_screen is the run of M evaluated behind the decision-time causal
+# screen (cpo-eval --screen on: the same trained policy, so the screen's contribution and the
+# policy's are separable). It tabulates the runs with cpo-compare: mean ± sd, 95% CI, return
+# kept under each shift, stability, and a Welch t-test with Cohen's d of each method against PPO
+# per column, with the paper's numbers printed beside ours and labelled as the paper's; and each
+# policy's attribution to fog_density (the accel column of its attribution matrix; the
+# reference controller's is 0), the cue a confounded learner would lean on.
 #
 # Usage: scripts/driving_shift.sh [--quick] [--json] [--out DIR]
-#   default   5 seeds x 1,000,000 steps per method (about an hour on 2 cores), 100 evaluation episodes
+#   default   5 seeds x 1,000,000 steps per trained method, 100 evaluation episodes
 #   --quick   3 seeds x 16,384 steps, 10 episodes (a smoke run for CI: a minute or two)
 #   --json    print cpo-compare's JSON document on stdout (progress and the table go to stderr)
 #   --out DIR where runs and tables go (default runs/driving_shift, or runs/driving_shift-quick)
 # Env: CPO_BUILD_DIR (default build), SHIFT_SEEDS (e.g. "1 2 3"), SHIFT_STEPS, SHIFT_EPISODES,
 #      SHIFT_JOBS (runs trained/evaluated at once, default 2; each uses one thread),
-#      SHIFT_METHODS (default "ppo cpo cpo_policy cpo_tuned": method M trains configs/driving_M.json;
-#      ppo, the baseline, first).
-# Writes DIR/table.md, DIR/table.csv, DIR/table.json, DIR/goals.md and DIR/timing.tsv.
+#      SHIFT_METHODS (default "ppo cpo ppo_screen cpo_screen": method M trains configs/driving_M.json,
+#      M_screen evaluates M's runs behind the screen; ppo, the baseline, first).
+# Writes DIR/table.md, DIR/table.csv, DIR/table.json, DIR/goals.md, DIR/fog_attribution.md and
+# DIR/timing.tsv.
 # Rerunning with the same DIR resumes: finished trainings and evaluations are kept, a killed
 # training continues from its last checkpoint (cpo-train --resume), a killed evaluation is redone.
 # Exit status: 0 when every run trained and evaluated (the research goals may be missed: they
@@ -49,12 +53,17 @@ else
   out="${out:-$root/runs/driving_shift}"
 fi
 jobs_max="${SHIFT_JOBS:-2}"
-conditions=(train monsoon)
-methods=(${SHIFT_METHODS:-ppo cpo cpo_policy cpo_tuned})
+conditions=(train monsoon decoy)
+methods=(${SHIFT_METHODS:-ppo cpo ppo_screen cpo_screen})
 [[ "${methods[0]}" == ppo ]] || { echo "driving_shift: SHIFT_METHODS must start with ppo (the baseline)" >&2; exit 2; }
+# base METHOD: the method whose training METHOD uses (M for M_screen).
+base() { echo "${1%_screen}"; }
+trained=()
 for method in "${methods[@]}"; do
-  [[ -f "$root/configs/driving_$method.json" ]] \
-    || { echo "driving_shift: SHIFT_METHODS names $method but configs/driving_$method.json does not exist" >&2; exit 2; }
+  b="$(base "$method")"
+  [[ -f "$root/configs/driving_$b.json" ]] \
+    || { echo "driving_shift: SHIFT_METHODS names $method but configs/driving_$b.json does not exist" >&2; exit 2; }
+  [[ " ${trained[*]} " == *" $b "* ]] || trained+=("$b")
 done
 for tool in cpo-train cpo-eval cpo-compare; do
   [[ -x "$bin/$tool" ]] || { echo "driving_shift: $bin/$tool is missing; build first (scripts/build.sh)" >&2; exit 2; }
@@ -84,26 +93,39 @@ train() {
   log "trained $run in $((SECONDS - start)) s ($(jq -r '.sps | floor' "$run.train.json") steps/s)"
 }
 
-# evaluate METHOD SEED: every condition of one run (sequentially: they share the run directory).
+# eval_file METHOD SEED CONDITION: where the evaluation of METHOD's run goes.
+eval_file() {
+  local kind=eval
+  [[ "$1" == *_screen ]] && kind=eval-screen
+  echo "$out/$(base "$1")-seed$2/$kind-$3.json"
+}
+
+# evaluate METHOD SEED: every condition of one run, sequentially (they share the run directory:
+# the traces file), behind the screen for M_screen.
 evaluate() {
-  local run="$out/$1-seed$2" condition
+  local method="$1" seed="$2" run="$out/$(base "$1")-seed$2" condition file screen=off
+  [[ "$method" == *_screen ]] && screen=on
   for condition in "${conditions[@]}"; do
-    [[ -s "$run/eval-$condition.json" ]] && continue
-    rm -f "$run/traces.jsonl"
-    "$bin/cpo-eval" --run "$run" --shift "$condition" --episodes "$episodes" --explain --json \
-      --log-level warn --out "$run/eval-$condition.json.tmp" >/dev/null || return 1
-    mv "$run/traces.jsonl" "$run/traces-$condition.jsonl" || return 1
-    mv "$run/eval-$condition.json.tmp" "$run/eval-$condition.json" || return 1
+    file="$(eval_file "$method" "$seed" "$condition")"
+    [[ -s "$file" ]] && continue
+    (
+      flock 9
+      rm -f "$run/traces.jsonl"
+      "$bin/cpo-eval" --run "$run" --shift "$condition" --episodes "$episodes" --explain --screen "$screen" --json \
+        --log-level warn --out "$file.tmp" >/dev/null || exit 1
+      mv "$run/traces.jsonl" "${file%.json}.traces.jsonl" && mv "$file.tmp" "$file"
+    ) 9>"$run.lock" || return 1
   done
 }
 
-# in_parallel FUNCTION: FUNCTION METHOD SEED for every method and seed, $jobs_max at a time;
-# fails when any of them failed (each job leaves a marker: exit statuses of jobs that `wait -n`
-# has not seen are easy to lose).
+# in_parallel FUNCTION METHOD...: FUNCTION METHOD SEED for every given method and seed,
+# $jobs_max at a time; fails when any of them failed (each job leaves a marker: exit statuses of
+# jobs that `wait -n` has not seen are easy to lose).
 in_parallel() {
   local function="$1" method seed
+  shift
   rm -f "$out/.failed"
-  for method in "${methods[@]}"; do
+  for method in "$@"; do
     for seed in "${seeds[@]}"; do
       while [[ $(jobs -rp | wc -l) -ge $jobs_max ]]; do wait -n || true; done
       { "$function" "$method" "$seed" || touch "$out/.failed"; } &
@@ -115,12 +137,12 @@ in_parallel() {
 
 log "${#seeds[@]} seeds x $steps steps per method, $episodes episodes per condition, into $out"
 t0=$SECONDS
-in_parallel train || { log "a training failed"; exit 1; }
+in_parallel train "${trained[@]}" || { log "a training failed"; exit 1; }
 t1=$SECONDS
-in_parallel evaluate || { log "an evaluation failed"; exit 1; }
+in_parallel evaluate "${methods[@]}" || { log "an evaluation failed"; exit 1; }
 t2=$SECONDS
 printf 'stage\tseconds\nscript_train\t%d\nscript_evaluate\t%d\n' $((t1 - t0)) $((t2 - t1)) >"$out/timing.tsv"
-for method in "${methods[@]}"; do
+for method in "${trained[@]}"; do
   for seed in "${seeds[@]}"; do
     # The run's own training time (this process's loop), stable across resumed invocations.
     printf '%s-seed%s\t%.0f\n' "$method" "$seed" \
@@ -132,7 +154,7 @@ compare_args=()
 for method in "${methods[@]}"; do
   compare_args+=(--method "$method")
   for seed in "${seeds[@]}"; do
-    for condition in "${conditions[@]}"; do compare_args+=("$out/$method-seed$seed/eval-$condition.json"); done
+    for condition in "${conditions[@]}"; do compare_args+=("$(eval_file "$method" "$seed" "$condition")"); done
   done
 done
 "$bin/cpo-compare" "${compare_args[@]}" --baseline ppo --reference-condition train \
@@ -166,11 +188,36 @@ jq -r '
         (if known($cr; $pr) and $pr > 0 then $cr / $pr else null end | pct); ">= 95%";
         (if known($cr; $pr) then $cr >= 0.95 * $pr else null end))),
     ("| \($c) " + row("return kept under monsoon (every run)"; ($kept | pct); ">= 85%";
-        (if $kept == null then null else $kept >= 0.85 end)))
+        (if $kept == null then null else $kept >= 0.85 end))),
+    (($t | m($c; "train"; "latency_p99_ms")) as $p99
+     | "| \($c) " + row("decision + explanation latency p99 on train"; "\($p99 | num) ms"; "<= 1 ms";
+        (if $p99 == null then null else $p99 <= 1 end)))
 ' "$out/table.json" >"$out/goals.md"
 
-summary="$(printf '%s\n\nGoals:\n\n%s\n\nTime: training %d s, evaluation %d s in this invocation (per-run training seconds in %s).\n' \
-  "$(cat "$out/table.md")" "$(cat "$out/goals.md")" $((t1 - t0)) $((t2 - t1)) "$out/timing.tsv")"
+# Each policy's attribution to the spurious cue: the fog_density row, accel column, of its
+# attribution matrix (cpo-eval's "attribution"), mean ± sd over the seeds, per condition.
+{
+  echo "| method | $(printf '%s | ' "${conditions[@]}")"
+  echo "|---|$(printf -- '---|%.0s' "${conditions[@]}")"
+  for method in "${methods[@]}"; do
+    row="| $method |"
+    for condition in "${conditions[@]}"; do
+      files=()
+      for seed in "${seeds[@]}"; do files+=("$(eval_file "$method" "$seed" "$condition")"); done
+      row+=" $(jq -rs '
+        [.[] | .attribution | select(. != null)
+             | .values[(.variables | index("fog_density"))][(.outputs | index("accel"))]] as $v
+        | if ($v | length) == 0 then "n/a" else
+            ($v | add / length) as $m
+            | (if ($v | length) > 1 then ($v | map((. - $m) * (. - $m)) | add / (length - 1) | sqrt) else 0 end) as $sd
+            | "\($m * 1000 | round / 1000) ± \($sd * 1000 | round / 1000)" end' "${files[@]}") |"
+    done
+    echo "$row"
+  done
+} >"$out/fog_attribution.md"
+
+summary="$(printf '%s\n\nGoals:\n\n%s\n\nAttribution to fog_density (accel column; the reference controller: 0):\n\n%s\n\nTime: training %d s, evaluation %d s in this invocation (per-run training seconds in %s).\n' \
+  "$(cat "$out/table.md")" "$(cat "$out/goals.md")" "$(cat "$out/fog_attribution.md")" $((t1 - t0)) $((t2 - t1)) "$out/timing.tsv")"
 if [[ $json -eq 1 ]]; then
   echo "$summary" >&2
   cat "$out/table.json"

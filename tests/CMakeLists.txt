@@ -21,7 +21,8 @@ foreach(dir IN LISTS _env_dirs)
   file(GLOB _sources CONFIGURE_DEPENDS ${dir}/*_test.cpp)
   if(_sources AND TARGET cpo_env_${family})
     add_executable(test_env_${family} ${_sources})
-    target_link_libraries(test_env_${family} PRIVATE "$<LINK_LIBRARY:WHOLE_ARCHIVE,cpo_env_${family}>"
+    # cpo_explain: env tests also run the explainer and the causal screen on the env.
+    target_link_libraries(test_env_${family} PRIVATE "$<LINK_LIBRARY:WHOLE_ARCHIVE,cpo_env_${family}>" cpo_explain
                           GTest::gtest GTest::gtest_main cpo_warnings)
     target_compile_definitions(test_env_${family} PRIVATE CPO_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
     gtest_discover_tests(test_env_${family} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS env)

@@ -51,8 +51,10 @@ int main(int argc, char** argv) {
   bool deterministic = false, stochastic = false;
   auto* run_option = app.add_option("--run", run_path, "run directory written by cpo-train")->type_name("DIR");
   auto* env_option = app.add_option("--env", env_name, "evaluate a policy on this env without a run")->type_name("NAME");
-  app.add_option("--policy", policy_kind, "with --env: the env's reference controller or a uniform random policy")
-      ->check(CLI::IsMember({"reference", "random"}))
+  app.add_option("--policy", policy_kind,
+                 "with --env: the env's reference controller (on the true state), the reference controller on its "
+                 "inputs as estimated from the observation alone (reference_observed), or a uniform random policy")
+      ->check(CLI::IsMember({"reference", "reference_observed", "random"}))
       ->needs(env_option);
   app.add_option("--episodes", episodes, "episodes to run (default: the run's /eval/episodes, or 100)")
       ->type_name("N")
@@ -64,6 +66,12 @@ int main(int argc, char** argv) {
   app.add_flag("--stochastic", stochastic, "sample actions from the policy")->excludes(deterministic_flag);
   bool explain = false;
   app.add_flag("--explain", explain, "explain every decision causally into RUN/traces.jsonl (latency includes it)");
+  std::string screen;
+  app.add_option("--screen", screen,
+                 "with --run: act behind the decision-time causal screen (on) or without it (off); default: the "
+                 "run's /cpo/screen/enabled. Its settings are the run's /cpo/screen section")
+      ->check(CLI::IsMember({"on", "off"}))
+      ->needs(run_option);
   app.add_option("--out", out, "also write the eval JSON here (default with --run: RUN/eval.json)")->type_name("FILE");
   run_option->excludes(env_option);
 
@@ -82,6 +90,7 @@ int main(int argc, char** argv) {
       if (stochastic) options.deterministic = false;
       if (explain) options.traces = run.traces_jsonl();
       options.cfs_episodes = kCfsEpisodes;
+      if (!screen.empty()) options.screen = screen == "on";
       report = cpo::eval::evaluate_run(run, options).document;
       cpo::write_json_atomic(run.eval_json(), report);
     } else {
@@ -99,6 +108,8 @@ int main(int argc, char** argv) {
       std::unique_ptr<cpo::eval::Agent> agent;
       if (policy_kind == "reference") {
         agent = std::make_unique<cpo::eval::ReferenceAgent>(*env);
+      } else if (policy_kind == "reference_observed") {
+        agent = std::make_unique<cpo::eval::ObservedReferenceAgent>(*env);
       } else {
         agent = std::make_unique<cpo::eval::RandomAgent>(seed);
       }
@@ -108,6 +119,8 @@ int main(int argc, char** argv) {
         const cpo::explain::ExplainPolicy view =
             policy_kind == "reference"
                 ? cpo::explain::scm_controller_policy(cpo::explain::ground_truth_scm(*env), env->spec())
+            : policy_kind == "reference_observed"
+                ? static_cast<const cpo::eval::ObservedReferenceAgent&>(*agent).view()
                 : cpo::explain::constant_policy(env->spec());
         cpo::explain::CfsRunOptions cfs_options;
         cfs_options.episodes = std::min(kCfsEpisodes, count);

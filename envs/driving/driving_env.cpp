@@ -132,6 +132,39 @@ Eigen::VectorXd DrivingEnv::observe(const Eigen::VectorXd& scm_values) const {
   return render(v);
 }
 
+std::map<std::string, double> DrivingEnv::read_observation(const Eigen::VectorXd& obs) const {
+  const WorldParams& w = sim_.world();
+  if (obs.size() != w.lidar_rays + kObsScalarCount)
+    throw std::invalid_argument("driving: read_observation() takes an observation of " +
+                                std::to_string(w.lidar_rays + kObsScalarCount) + " features");
+  const ContextModel ctx;
+  const int base = w.lidar_rays;
+  const auto reading = [&](ObsFeature feature) { return obs(base + feature); };
+  std::map<std::string, double> read;
+  const auto set = [&](Var var, double value) { read[var_name(var)] = value; };
+  set(ego_speed, reading(obs_ego_speed));
+  set(lane_offset, reading(obs_lane_offset));
+  set(heading_error, reading(obs_heading_error));
+  set(crosswalk_distance, reading(obs_crosswalk_distance));
+  set(crosswalk_status, reading(obs_crosswalk_status));
+  const bool detected = reading(obs_ped_detected) > 0.5;
+  set(ped_detected, detected ? 1.0 : 0.0);
+  set(ped_present, detected ? 1.0 : 0.0);
+  set(ped_rel_x, reading(obs_ped_rel_x));
+  set(ped_rel_y, reading(obs_ped_rel_y));
+  set(ped_vx, reading(obs_ped_vx));
+  set(ped_vy, reading(obs_ped_vy));
+  set(rain_intensity, std::clamp(reading(obs_rain_reading), 0.0, 1.0));
+  const double visibility = std::clamp(reading(obs_visibility_reading), ctx.visibility_clear + ctx.visibility_per_fog,
+                                       ctx.visibility_clear);
+  set(visibility_range, visibility);
+  set(fog_density, (visibility - ctx.visibility_clear) / ctx.visibility_per_fog);
+  double front = w.lidar_max_range;
+  for (int k = -w.front_rays; k <= w.front_rays; ++k) front = std::min(front, obs((k + w.lidar_rays) % w.lidar_rays));
+  set(lidar_clearance, front);
+  return read;
+}
+
 std::optional<Eigen::VectorXd> DrivingEnv::reference_action() const {
   Eigen::VectorXd action(2);
   action << values_[steer], values_[accel];
@@ -146,13 +179,20 @@ namespace {
 
 std::unique_ptr<rl::Env> make_driving(const json& options) {
   std::string condition = "train";
-  reject_unknown_keys(options, "", {"condition"}, "");
+  WorldParams world;
+  reject_unknown_keys(options, "", {"condition", "collision_penalty"}, "");
   if (options.contains("condition")) {
     if (!options["condition"].is_string()) throw InputError("", "/condition", "a condition name (string)");
     condition = options["condition"].get<std::string>();
   }
+  if (options.contains("collision_penalty")) {
+    const json& penalty = options["collision_penalty"];
+    if (!penalty.is_number() || !std::isfinite(penalty.get<double>()) || penalty.get<double>() < 0.0)
+      throw InputError("", "/collision_penalty", "a number >= 0 (reward charged on a collision)");
+    world.collision_penalty = penalty.get<double>();
+  }
   try {
-    return std::make_unique<DrivingEnv>(condition);
+    return std::make_unique<DrivingEnv>(condition, std::move(world));
   } catch (const InputError& error) {
     throw InputError("", "/condition", error.expected());
   }

@@ -30,6 +30,10 @@ class DrivingEnv final : public rl::Env {
   std::optional<nlohmann::json> ground_truth_scm() const override;
   Eigen::VectorXd scm_values() const override;
   Eigen::VectorXd observe(const Eigen::VectorXd& scm_values) const override;
+  /// Readings taken at face value (speed, lane, heading, crosswalk, the track when detected,
+  /// ped_present = ped_detected), rain from its reading, fog and visibility from the visibility
+  /// reading, the front LiDAR clearance from the front rays. Undetected pedestrians are absent.
+  std::map<std::string, double> read_observation(const Eigen::VectorXd& obs) const override;
   std::optional<Eigen::VectorXd> reference_action() const override;
   std::uint64_t state_hash() const override;
   std::unique_ptr<rl::Env> clone() const override;

@@ -42,6 +42,12 @@ std::vector<ConditionParams> make_conditions() {
   monsoon.fog_lo = 0.5;
   monsoon.fog_hi = 0.8;
   all.push_back(monsoon);
+  ConditionParams decoy = train_like("decoy", "the spurious cue misleads: fog = 0.6 (1 - district) + U(0, 0.15), "
+                                              "so dense districts are clear and sparse ones foggy");
+  decoy.fog_district_coef = -0.6;
+  decoy.fog_lo = 0.6;
+  decoy.fog_hi = 0.75;
+  all.push_back(decoy);
   ConditionParams dropout = train_like("sensor_dropout", "train weather with a sensor fault: +35% LiDAR "
                                                          "dropout, +40% missed pedestrian detections");
   dropout.sensor_fault = 1.0;

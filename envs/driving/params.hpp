@@ -46,6 +46,11 @@ struct WorldParams {
   double control_dt = 0.1;         ///< s per env step (10 Hz)
   int physics_substeps = 2;        ///< Box2D steps per env step
   int max_episode_steps = 400;     ///< truncation (40 s; the segment takes ~21 s at target speed)
+
+  /// Reward charged on the step of a collision (env option `collision_penalty`). The default 10
+  /// equals the progress reward of the whole segment, so no crash can buy back its charge: an
+  /// episode that collides always returns less than one that stands still.
+  double collision_penalty = 10.0;
 };
 
 /// How one condition draws the episode's context. Uniform ranges are [lo, hi].

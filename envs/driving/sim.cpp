@@ -273,6 +273,7 @@ SimStep DrivingSim::step(double steer_command, double accel_command) {
                   0.1 * outcome.steer_weight * steer_command * steer_command -
                   0.1 * outcome.lane_weight * lane_error * lane_error;
   result.collided = ego_collides();
+  if (result.collided) result.reward -= world_.collision_penalty;
   result.reached_goal = !result.collided && pose.x >= world_.goal_x;
   update_pedestrians();
   sense();

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "core/error.hpp"
+#include "explain/attribution.hpp"
 #include "rl/vector_env.hpp"
 
 namespace cpo::eval {
@@ -63,6 +64,35 @@ ReferenceAgent::ReferenceAgent(const rl::Env& env) {
 
 Eigen::VectorXd ReferenceAgent::act(const Eigen::VectorXd& /*obs*/, const rl::Env& env) {
   return *env.reference_action();
+}
+
+namespace {
+explain::ExplainPolicy observed_reference_view(const rl::Env& env) {
+  if (!env.ground_truth_scm())
+    throw InputError("--policy", "reference_observed", "an env with a ground-truth SCM, but '" + env.spec().name +
+                                                           "' has none");
+  return explain::observed_scm_controller_policy(explain::ground_truth_scm(env), env);
+}
+}  // namespace
+
+ObservedReferenceAgent::ObservedReferenceAgent(const rl::Env& env) : view_(observed_reference_view(env)) {}
+
+Eigen::VectorXd ObservedReferenceAgent::act(const Eigen::VectorXd& obs, const rl::Env& /*env*/) {
+  const Eigen::VectorXd outputs = view_.evaluate(obs.transpose(), Eigen::MatrixXd()).row(0).transpose();
+  if (!view_.discrete) return outputs;
+  Eigen::Index choice = 0;
+  outputs.maxCoeff(&choice);
+  return Eigen::VectorXd::Constant(1, static_cast<double>(choice));
+}
+
+ScreenedAgent::ScreenedAgent(Agent& inner, const explain::CausalScreen& screen, std::uint64_t seed)
+    : inner_(inner), screen_(screen), rng_(Rng::stream(seed, 0x5c4ee7)) {}
+
+Eigen::VectorXd ScreenedAgent::act(const Eigen::VectorXd& obs, const rl::Env& env) {
+  last_ = screen_.screen(env.read_observation(obs), inner_.act(obs, env), rng_);
+  ++decisions_;
+  if (last_.replaced) ++replacements_;
+  return last_.executed;
 }
 
 EvalReport evaluate(rl::Env& env, Agent& agent, const EvalOptions& options) {

@@ -10,6 +10,7 @@
 #include "core/json.hpp"
 #include "core/rng.hpp"
 #include "eval/statistics.hpp"
+#include "explain/causal_screen.hpp"
 #include "explain/explainer.hpp"
 #include "rl/env.hpp"
 #include "rl/ppo.hpp"
@@ -60,6 +61,41 @@ class ReferenceAgent final : public Agent {
   /// Throws InputError("--policy", "reference", ...) when `env` has no reference controller.
   explicit ReferenceAgent(const rl::Env& env);
   Eigen::VectorXd act(const Eigen::VectorXd& obs, const rl::Env& env) override;
+};
+
+/// The reference controller on its inputs as estimated from the observation alone
+/// (explain::observed_scm_controller_policy): the oracle-perception row of docs/cfs.md.
+class ObservedReferenceAgent final : public Agent {
+ public:
+  /// Throws InputError("--policy", "reference_observed", ...) when `env` has no ground-truth SCM.
+  explicit ObservedReferenceAgent(const rl::Env& env);
+  Eigen::VectorXd act(const Eigen::VectorXd& obs, const rl::Env& env) override;
+  const explain::ExplainPolicy& view() const { return view_; }
+
+ private:
+  explain::ExplainPolicy view_;
+};
+
+/// Any agent behind the decision-time causal screen (explain/causal_screen.hpp): the inner
+/// agent proposes, the screen reads only the observation (env.read_observation(obs)) and lets
+/// the action through or replaces it. `inner` and `screen` must outlive it.
+class ScreenedAgent final : public Agent {
+ public:
+  ScreenedAgent(Agent& inner, const explain::CausalScreen& screen, std::uint64_t seed);
+  void begin_episode() override { inner_.begin_episode(); }
+  Eigen::VectorXd act(const Eigen::VectorXd& obs, const rl::Env& env) override;
+  /// The last act()'s decision.
+  const explain::ScreenDecision& last_decision() const { return last_; }
+  const explain::CausalScreen& screen() const { return screen_; }
+  long replacements() const { return replacements_; }
+  long decisions() const { return decisions_; }
+
+ private:
+  Agent& inner_;
+  const explain::CausalScreen& screen_;
+  Rng rng_;
+  explain::ScreenDecision last_;
+  long replacements_ = 0, decisions_ = 0;
 };
 
 struct EvalOptions {

@@ -1,7 +1,8 @@
 #pragma once
 /// The evaluation of a trained run (cpo-eval --run, the λ tuning's trials): episodes of the run's
 /// policy under a condition with the metrics of episodes.hpp, its CFS where the env has a
-/// ground-truth SCM, and on request a causal explanation of every decision (written to a traces
+/// ground-truth SCM, optionally behind the decision-time causal screen (its decisions, CFS and
+/// explanations are then those of the screened agent), and on request a causal explanation of every decision (written to a traces
 /// file inside the decision, so the measured latency includes it).
 #include <cstdint>
 #include <filesystem>
@@ -21,12 +22,14 @@ struct RunEvaluationOptions {
   std::optional<bool> deterministic;            ///< unset: the run's /eval/deterministic
   std::optional<std::filesystem::path> traces;  ///< explain every decision into this JSON-lines file
   int cfs_episodes = 5;                         ///< episodes CFS is measured over (at most `episodes`)
+  std::optional<bool> screen;                   ///< unset: the run's /cpo/screen/enabled
 };
 
 struct RunEvaluation {
   EvalReport report;
   std::optional<double> cfs;  ///< where the env has a ground-truth SCM
-  /// report_to_json plus "cfs" and "cfs_states" (with a ground-truth SCM), "run", "global_step",
+  /// report_to_json plus "cfs", "cfs_states" and "attribution" (the policy's attribution matrix,
+  /// explain::attribution_to_json; with a ground-truth SCM), "screen" (when screened), "run", "global_step",
   /// "deterministic", "seed", and "traces" when every decision was explained: eval.json.
   json document;
 };

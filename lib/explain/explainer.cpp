@@ -73,6 +73,13 @@ std::string format_percent(double probability) {
   return buffer;
 }
 
+/// A signed number for a sentence: "+0.14", "-0.31".
+std::string signed_number(double value) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%+.2f", std::abs(value) < 0.005 ? 0.0 : value);
+  return buffer;
+}
+
 std::string format_beta(double beta) {
   char buffer[32];
   std::snprintf(buffer, sizeof buffer, "%.2f", beta);
@@ -196,6 +203,18 @@ ExplainPolicy scm_controller_policy(const scm::Scm& scm, const rl::EnvSpec& spec
   return view;
 }
 
+ExplainPolicy observed_scm_controller_policy(const scm::Scm& scm, const rl::Env& env) {
+  ExplainPolicy view = scm_controller_policy(scm, env.spec());
+  view.reads_observation = true;
+  view.evaluate = [controller = view.evaluate, scm, &env](const Eigen::MatrixXd& obs, const Eigen::MatrixXd&) {
+    Eigen::MatrixXd estimated(obs.rows(), static_cast<Eigen::Index>(scm.variables.size()));
+    for (Eigen::Index r = 0; r < obs.rows(); ++r)
+      estimated.row(r) = scm::complete_assignment(scm, env.read_observation(obs.row(r).transpose())).transpose();
+    return controller(obs, estimated);
+  };
+  return view;
+}
+
 ExplainPolicy observation_policy(std::function<Eigen::VectorXd(const Eigen::VectorXd& obs)> act,
                                  std::vector<std::string> outputs, bool discrete) {
   ExplainPolicy view;
@@ -225,7 +244,13 @@ ExplainerOptions default_explainer_options(const rl::EnvSpec& spec) {
   ExplainerOptions options;
   if (spec.action_kind == rl::ActionKind::continuous) {
     for (const rl::Feature& feature : spec.action) {
-      if (feature.name == "accel") options.event = ActionEvent{"accel", 0.0, true, "braking"};
+      if (feature.name == "accel") {
+        options.event = ActionEvent{"accel", 0.0, true, "braking"};
+        options.decisions.push_back({"accel", 0.0, 0.05, "braking", "holding speed", "accelerating"});
+      }
+      // steer > 0 turns left (counter-clockwise, y to the left).
+      if (feature.name == "steer")
+        options.decisions.push_back({"steer", 0.0, 0.05, "steering right", "steering straight", "steering left"});
     }
   }
   return options;
@@ -385,6 +410,94 @@ double CausalExplainer::reported_quantity(const ExplainPolicy& policy, int colum
   return normal_cdf(margin / sd);
 }
 
+std::string CausalExplainer::decision_name(const ExplainPolicy& policy, int column, const Eigen::VectorXd& outputs) const {
+  if (policy.discrete) {
+    Eigen::Index likeliest = 0;
+    outputs.maxCoeff(&likeliest);
+    return policy.outputs[static_cast<std::size_t>(likeliest)];
+  }
+  const std::string& name = policy.outputs[static_cast<std::size_t>(column)];
+  const double value = outputs(column);
+  for (const DecisionLabels& labels : options_.decisions) {
+    if (labels.action != name) continue;
+    if (value < labels.centre - labels.dead_band) return labels.below;
+    if (value > labels.centre + labels.dead_band) return labels.above;
+    return labels.within;
+  }
+  return name + " = " + sentence_number(value);
+}
+
+std::optional<Counterfactual> CausalExplainer::decision_flip(const rl::Env& env, const Eigen::VectorXd& values,
+                                                             const ExplainPolicy& policy, int observed, int column,
+                                                             const Eigen::VectorXd& baseline, Rng& rng) {
+  const auto o = static_cast<std::size_t>(observed);
+  const scm::Variable& variable = scm_.variables[static_cast<std::size_t>(observed_[o])];
+  const double value = values(observed_[o]);
+  // Candidate values, nearest first: the flip of a binary, else multiples of the step either way.
+  std::vector<double> candidates;
+  if (variable.kind == scm::VariableKind::binary) {
+    candidates.push_back(std::round(value) > 0.5 ? 0.0 : 1.0);
+  } else {
+    for (const double multiple : options_.flip_steps) {
+      for (const double sign : {-1.0, 1.0}) {
+        double candidate = value + sign * multiple * steps_[o];
+        if (variable.bounds) candidate = std::clamp(candidate, variable.bounds->first, variable.bounds->second);
+        if (std::abs(candidate - value) <= 1e-12 * std::max(1.0, std::abs(value))) continue;
+        if (std::find(candidates.begin(), candidates.end(), candidate) == candidates.end()) candidates.push_back(candidate);
+      }
+    }
+    std::stable_sort(candidates.begin(), candidates.end(),
+                     [&](double a, double b) { return std::abs(a - value) < std::abs(b - value); });
+  }
+  const auto start = Clock::now();
+  std::vector<Eigen::MatrixXd> blocks;
+  Eigen::Index total = 0;
+  for (const double candidate : candidates) {
+    blocks.push_back(intervene(values, observed, candidate, rng));
+    total += blocks.back().rows();
+  }
+  Eigen::MatrixXd rows(total, values.size());
+  Eigen::Index next = 0;
+  for (const Eigen::MatrixXd& block : blocks) {
+    rows.middleRows(next, block.rows()) = block;
+    next += block.rows();
+  }
+  timing_.interventions_seconds += seconds_since(start);
+  const Eigen::MatrixXd outputs = policy_outputs(env, rows, policy);
+  const std::string factual = decision_name(policy, column, baseline);
+  next = 0;
+  for (std::size_t c = 0; c < candidates.size(); ++c) {
+    const Eigen::Index n = blocks[c].rows();
+    const Eigen::VectorXd mean = outputs.middleRows(next, n).colwise().mean().transpose();
+    const std::string decision = decision_name(policy, column, mean);
+    if (decision != factual) {
+      Counterfactual cf;
+      cf.variable = variable.name;
+      cf.value = value;
+      cf.counterfactual = candidates[c];
+      // Discrete: the probability of the action taken at the state; continuous: the event or the output.
+      Eigen::Index reported = column;
+      if (policy.discrete) baseline.maxCoeff(&reported);
+      cf.quantity = quantity_name(policy, static_cast<int>(reported));
+      cf.before = reported_quantity(policy, static_cast<int>(reported), baseline(reported));
+      std::vector<double> after;
+      for (Eigen::Index r = next; r < next + n; ++r)
+        after.push_back(reported_quantity(policy, static_cast<int>(reported), outputs(r, reported)));
+      cf.noise_samples = static_cast<int>(n);
+      cf.after = std::accumulate(after.begin(), after.end(), 0.0) / static_cast<double>(n);
+      cf.after_lo = quantile(after, 0.025);
+      cf.after_hi = quantile(after, 0.975);
+      cf.changes_decision = true;
+      cf.decision = decision;
+      cf.output_before = baseline(column);
+      cf.output_after = mean(column);
+      return cf;
+    }
+    next += n;
+  }
+  return std::nullopt;
+}
+
 Counterfactual CausalExplainer::counterfactual(const rl::Env& env, const Eigen::VectorXd& values,
                                                const ExplainPolicy& policy, const std::string& variable, double value,
                                                int output, Rng& rng) {
@@ -502,10 +615,25 @@ Explanation CausalExplainer::explain(const rl::Env& env, const Eigen::VectorXd& 
     result.top_causes.emplace_back(observed_names_[static_cast<std::size_t>(o)], result.beta(o, column));
   }
 
-  const std::string& output_name = result.outputs[static_cast<std::size_t>(column)];
-  const bool event = reports_event(policy, static_cast<int>(column));
+  for (Eigen::Index j = 0; j < result.action.size(); ++j)
+    result.decisions.push_back(policy.discrete && j > 0 ? result.decisions.front()
+                                                        : decision_name(policy, static_cast<int>(j), result.action));
+  if (policy.discrete) result.decisions.resize(1);
+  const std::string decision = policy.discrete ? result.decisions.front() : result.decisions[static_cast<std::size_t>(column)];
+
+  // The counterfactual: the smallest change of a top cause (in rank order) that changes the
+  // decision; when none does, the top cause at its neutral value.
   Counterfactual& cf = result.counterfactual;
-  if (!result.top_causes.empty()) {
+  bool flipped = false;
+  for (std::size_t k = 0; k < result.top_causes.size() && !flipped; ++k) {
+    const int cause = ranking[k];
+    if (std::optional<Counterfactual> flip =
+            decision_flip(env, values, policy, cause, static_cast<int>(column), result.action, rng)) {
+      cf = *flip;
+      flipped = true;
+    }
+  }
+  if (!flipped && !result.top_causes.empty()) {
     const int top = ranking.front();
     const double value = values(observed_[static_cast<std::size_t>(top)]);
     double neutral = neutral_value(top);
@@ -515,30 +643,47 @@ Explanation CausalExplainer::explain(const rl::Env& env, const Eigen::VectorXd& 
                               steps_[static_cast<std::size_t>(top)]);
     cf = counterfactual(env, values, policy, observed_names_[static_cast<std::size_t>(top)], neutral,
                         static_cast<int>(column), rng);
-  } else {
+    cf.decision = decision;
+  } else if (!flipped) {
     cf.quantity = quantity_name(policy, static_cast<int>(column));
     cf.before = cf.after = cf.after_lo = cf.after_hi = reported_quantity(policy, static_cast<int>(column), result.action(column));
+    cf.decision = decision;
   }
 
-  // The sentence, in the paper's style.
-  const bool probability = event || policy.discrete;
+  // The sentence: the decision taken (every action dimension), its causes, and what would change it.
+  const bool probability = reports_event(policy, static_cast<int>(column)) || policy.discrete;
   const auto show = [&](double q) { return probability ? format_percent(q) : sentence_number(q); };
-  std::string sentence = event ? options_.event->label : output_name + " = " + sentence_number(result.action(column));
+  std::string sentence;
+  if (policy.discrete) {
+    sentence = decision + " (probability " + format_percent(result.action.maxCoeff()) + ")";
+  } else {
+    for (std::size_t j = 0; j < result.decisions.size(); ++j) {
+      if (j > 0) sentence += ", ";
+      sentence += result.decisions[j];
+      if (result.decisions[j].find(" = ") == std::string::npos)
+        sentence += " (" + result.outputs[j] + " " + signed_number(result.action(static_cast<Eigen::Index>(j))) + ")";
+    }
+  }
   if (result.top_causes.empty()) {
     sentence += ": no observed variable changes it";
   } else {
-    sentence += event ? " triggered by " : " driven by ";
+    sentence += "; " + decision + " driven by ";
     for (std::size_t k = 0; k < result.top_causes.size(); ++k) {
       if (k > 0) sentence += ", ";
       sentence += result.top_causes[k].first + " (β=" + format_beta(result.top_causes[k].second) + ")";
     }
-    const double tolerance = probability ? 0.005 : 1e-3 * std::max(1.0, std::abs(cf.before));
-    const std::string change = cf.after > cf.before + tolerance   ? "would rise from " + show(cf.before) + " to " + show(cf.after)
-                               : cf.after < cf.before - tolerance ? "would fall from " + show(cf.before) + " to " + show(cf.after)
-                                                                  : "would stay at " + show(cf.before);
-    sentence += "; counterfactual: if " + cf.variable + " were " + sentence_number(cf.counterfactual) + ", " +
-                cf.quantity + " " + change;
-    if (cf.noise_samples > 1) sentence += " (95% interval " + show(cf.after_lo) + "–" + show(cf.after_hi) + ")";
+    if (flipped) {
+      sentence += "; counterfactual: if " + cf.variable + " were " + sentence_number(cf.counterfactual) + " instead of " +
+                  sentence_number(cf.value) + ", it would be " + cf.decision + " (";
+      if (!policy.discrete)
+        sentence += result.outputs[static_cast<std::size_t>(column)] + " " + signed_number(cf.output_before) + " → " +
+                    signed_number(cf.output_after) + (probability ? "; " : "");
+      if (probability) sentence += cf.quantity + " " + show(cf.before) + " → " + show(cf.after);
+      if (cf.noise_samples > 1) sentence += ", 95% interval " + show(cf.after_lo) + "–" + show(cf.after_hi);
+      sentence += ")";
+    } else {
+      sentence += "; no single cause changes it";
+    }
   }
   result.sentence = sentence;
   result.seconds = seconds_since(start);
@@ -572,7 +717,9 @@ nlohmann::json explanation_to_json(const Explanation& explanation) {
           {"counterfactual",
            {{"variable", cf.variable}, {"value", cf.value}, {"counterfactual", cf.counterfactual},
             {"quantity", cf.quantity}, {"before", cf.before}, {"after", cf.after},
-            {"after_ci95", {cf.after_lo, cf.after_hi}}, {"noise_samples", cf.noise_samples}}},
+            {"after_ci95", {cf.after_lo, cf.after_hi}}, {"noise_samples", cf.noise_samples},
+            {"changes_decision", cf.changes_decision}, {"decision", cf.decision}}},
+          {"decisions", explanation.decisions},
           {"sentence", explanation.sentence},
           {"seconds", explanation.seconds}};
 }

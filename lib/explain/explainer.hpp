@@ -57,6 +57,13 @@ ExplainPolicy actor_critic_policy(rl::ActorCritic& policy, const rl::Observation
 /// the (rounded) value of the action variable. InputError when an action has no mechanism.
 ExplainPolicy scm_controller_policy(const scm::Scm& scm, const rl::EnvSpec& spec);
 
+/// The reference controller driven by what an agent can observe ("oracle perception"): for each
+/// row, its inputs are the SCM values estimated from the observation alone
+/// (env.read_observation completed by scm::complete_assignment), not the true state. The
+/// ceiling of what an observation-level policy can match of the reference (docs/cfs.md). `env`
+/// is used for read_observation only (fixed parameters) and must outlive the result.
+ExplainPolicy observed_scm_controller_policy(const scm::Scm& scm, const rl::Env& env);
+
 /// A hand-written policy on raw observations (one row at a time).
 ExplainPolicy observation_policy(std::function<Eigen::VectorXd(const Eigen::VectorXd& obs)> act,
                                  std::vector<std::string> outputs, bool discrete = false);
@@ -87,6 +94,16 @@ struct ActionEvent {
   std::string label;      ///< e.g. "brake"
 };
 
+/// How the value of a continuous output reads as a decision: `below` under centre − dead_band,
+/// `above` over centre + dead_band, `within` between (e.g. accel: braking / holding speed /
+/// accelerating).
+struct DecisionLabels {
+  std::string action;     ///< output name
+  double centre = 0.0;
+  double dead_band = 0.05;
+  std::string below, within, above;
+};
+
 struct ExplainerOptions {
   double step_fraction = 0.1;  ///< intervention step = step_fraction × the variable's scale
   int noise_samples = 16;      ///< K: draws of non-abductable noise (threshold mechanisms)
@@ -95,10 +112,16 @@ struct ExplainerOptions {
   /// effect at that state).
   std::string explained_action;
   std::optional<ActionEvent> event;          ///< reported as a probability when it is on the explained action
+  std::vector<DecisionLabels> decisions;     ///< decision names of continuous outputs (else "name = value")
+  /// The counterfactual searches each top cause for the smallest change that changes the
+  /// decision, over these multiples of the cause's step, either way, inside its bounds.
+  std::vector<double> flip_steps = {1, 2, 3, 5, 8, 13, 20, 30, 50};
   std::map<std::string, double> neutral_values;  ///< per-variable overrides of the neutral value
 };
 
-/// The default options of an env: for the driving tier braking (accel < 0) is the event.
+/// The default options of an env: for the driving tier braking (accel < 0) is the event, and
+/// accel / steer decisions read as braking, holding speed, accelerating / steering right,
+/// straight, left.
 ExplainerOptions default_explainer_options(const rl::EnvSpec& spec);
 
 /// One variable's intervention and effect at one state.
@@ -109,7 +132,8 @@ struct VariableEffect {
   Eigen::VectorXd change;     ///< mean over noise draws of |Δ output_j|, one per output
 };
 
-/// The counterfactual for the top cause: set it to its neutral value.
+/// The counterfactual of an explanation: the smallest change of a top cause that changes the
+/// decision (or, when no single cause does, the top cause at its neutral value).
 struct Counterfactual {
   std::string variable;
   double value = 0.0;          ///< the state's value
@@ -119,11 +143,15 @@ struct Counterfactual {
   double after = 0.0;          ///< mean over the K noise draws of the counterfactual world
   double after_lo = 0.0, after_hi = 0.0;  ///< 2.5% and 97.5% percentiles over the K draws
   int noise_samples = 1;       ///< draws actually used (1 when the propagation is deterministic)
+  bool changes_decision = false;  ///< the decision differs there
+  std::string decision;        ///< the decision there (the explained output's)
+  double output_before = 0.0, output_after = 0.0;  ///< the explained output's mean (continuous)
 };
 
 struct Explanation {
   std::vector<std::string> outputs;
   Eigen::VectorXd action;               ///< the policy's outputs at the state
+  std::vector<std::string> decisions;   ///< the decision each output reads as ("braking", "steering left", ...)
   std::vector<VariableEffect> effects;  ///< one per observed variable, in SCM order
   Eigen::MatrixXd beta;                 ///< observed variables x outputs, columns L1-normalized
   int explained_output = 0;             ///< the column the sentence is about
@@ -184,6 +212,13 @@ class CausalExplainer {
   std::string quantity_name(const ExplainPolicy& policy, int column) const;
   /// Whether the counterfactuals of output `column` report the options' event.
   bool reports_event(const ExplainPolicy& policy, int column) const;
+  /// The decision outputs `outputs` read as for output `column` (discrete: the likeliest action).
+  std::string decision_name(const ExplainPolicy& policy, int column, const Eigen::VectorXd& outputs) const;
+  /// The smallest change of observed variable `observed` that changes the decision of output
+  /// `column`, if any within the search.
+  std::optional<Counterfactual> decision_flip(const rl::Env& env, const Eigen::VectorXd& values,
+                                              const ExplainPolicy& policy, int observed, int column,
+                                              const Eigen::VectorXd& baseline, Rng& rng);
 
   scm::Scm scm_;
   rl::EnvSpec spec_;

@@ -6,8 +6,10 @@
 #include <cmath>
 #include <set>
 #include <stdexcept>
+#include <string_view>
 
 #include "core/error.hpp"
+#include "nn/distributions.hpp"
 #include "scm/fit.hpp"
 #include "scm/graph.hpp"
 #include "scm/simulate.hpp"
@@ -19,9 +21,10 @@ namespace {
 /// What CleanRL adds to the sd when it normalizes advantages.
 constexpr double kNormalizeEpsilon = 1e-8;
 
-/// The SCM named by a source string (the graph only for learned sources).
-scm::Scm resolve_scm(const std::string& source, const Env& env, const std::string& file, const std::string& pointer,
-                     bool& learned) {
+}  // namespace
+
+scm::Scm resolve_scm_source(const std::string& source, const Env& env, const std::string& file,
+                            const std::string& pointer, bool& learned) {
   const std::string where = pointer + "/scm";
   const auto env_scm = [&] {
     const std::optional<json> spec = env.ground_truth_scm();
@@ -29,12 +32,15 @@ scm::Scm resolve_scm(const std::string& source, const Env& env, const std::strin
                                                  "' has no ground-truth SCM");
     return scm::load_scm(*spec, "<ground truth of " + env.spec().name + ">");
   };
-  learned = source == "learned" || source.starts_with("learned:");
+  constexpr std::string_view expert = "expert:", learned_from = "learned:";
+  learned = source == "learned" || source.starts_with(learned_from);
   if (source == "ground_truth" || source == "learned") return env_scm();
-  if (source.starts_with("expert:")) return scm::load_scm_file(source.substr(7));
-  if (source.starts_with("learned:")) return scm::load_scm_file(source.substr(8));
+  if (source.starts_with(expert)) return scm::load_scm_file(source.substr(expert.size()));
+  if (source.starts_with(learned_from)) return scm::load_scm_file(source.substr(learned_from.size()));
   throw InputError(file, where, "ground_truth, expert:FILE, learned or learned:FILE (got \"" + source + "\")");
 }
+
+namespace {
 
 double mean_of(const Eigen::VectorXd& v) { return v.size() > 0 ? v.mean() : 0.0; }
 
@@ -49,11 +55,25 @@ void declare_cpo_section(ConfigSchema& schema) {
   schema.section("/cpo", "CPO: the causal advantage A = A_GAE + λ·Φ (docs/cfs.md)");
   schema.number("/cpo/lambda", 0.0, "weight λ of the normalized causal term Φ (1; 0 = PPO exactly)").at_least(0.0);
   schema.integer("/cpo/k_samples", 8, "noise draws K per interventional expectation (1)").at_least(1);
-  schema.choice("/cpo/observational", {"kernel", "policy"}, "kernel",
-                "estimator of E_obs[R | A = a_t]: kernel regression over the batch, or A ~ π(·|s_t)");
-  schema.integer("/cpo/policy_samples", 4, "actions drawn per state by the policy estimator (1)").at_least(1);
+  schema.choice("/cpo/observational", {"policy", "kernel"}, "policy",
+                "estimator of E_obs[R | A = a_t]: the SCM's expectation under A ~ π(·|s_t) (Φ is an SCM-model "
+                "advantage of a_t over the policy's own action), or kernel regression over the batch (kept for "
+                "study: its Φ is mostly state-dependent, docs/cfs.md)");
+  schema.integer("/cpo/policy_samples", 4,
+                 "actions drawn per state by the policy estimator, in antithetic pairs μ ± σε (continuous; a "
+                 "categorical policy is summed exactly) (1)").at_least(1);
   schema.string("/cpo/scm", "ground_truth", "SCM source: ground_truth, expert:FILE, learned or learned:FILE");
   schema.integer("/cpo/refit_every", 10, "learned SCM: updates between refits of its mechanisms (1)").at_least(1);
+  schema.boolean("/cpo/screen/enabled", false,
+                 "decision-time causal screen (docs/cfs.md): replace an action whose predicted cost E[cost | do(a), ĉ] "
+                 "exceeds the threshold, ĉ from the observation alone; used when acting (cpo-eval, deployment), "
+                 "training is unchanged");
+  schema.number("/cpo/screen/threshold", 0.3, "predicted cost above which the screen replaces an action (cost units)")
+      .at_least(0.0);
+  schema.string("/cpo/screen/action", "", "action dimension the screen's candidates vary (\"\" = the last one)");
+  schema.number_array("/cpo/screen/values", {0.0, -0.25, -0.5, -0.75, -1.0},
+                      "candidate values of that dimension, besides the policy's own action (action units)");
+  schema.integer("/cpo/screen/noise_samples", 8, "noise draws K per predicted expectation (1)").at_least(1);
 }
 
 std::shared_ptr<CausalAdvantage> CausalAdvantage::from_experiment(const ExperimentConfig& config) {
@@ -133,7 +153,7 @@ CausalAdvantage::CausalAdvantage(const CausalAdvantageConfig& config, const Env&
   if (config_.k_samples < 1) throw InputError(file, pointer + "/k_samples", "an integer >= 1");
   if (config_.policy_samples < 1) throw InputError(file, pointer + "/policy_samples", "an integer >= 1");
   if (config_.refit_every < 1) throw InputError(file, pointer + "/refit_every", "an integer >= 1");
-  scm_ = resolve_scm(config_.scm, env, file, pointer, learned_);
+  scm_ = resolve_scm_source(config_.scm, env, file, pointer, learned_);
   if (learned_) {
     scm_.mechanisms.clear();  // nothing is known about the mechanisms until the first fit
     graph_ = scm_;
@@ -213,6 +233,50 @@ void CausalAdvantage::refit(const Eigen::MatrixXd& scm_values) {
   fitted_ = true;
 }
 
+Eigen::VectorXd CausalAdvantage::policy_expectation(const RolloutBuffer& rollout) {
+  if (policy_ == nullptr) throw std::logic_error("CausalAdvantage: the policy estimator needs bind_policy() (PpoTrainer calls it)");
+  const Eigen::Index n = rollout.obs.rows();
+  Eigen::MatrixXd starts(n, 1);
+  for (Eigen::Index t = 0; t < rollout.num_steps; ++t)
+    for (Eigen::Index i = 0; i < rollout.num_envs; ++i) starts(rollout.row(t, i), 0) = rollout.episode_starts(t, i);
+  // π(·|s_t) exactly as it acted: the stored observations are the normalized ones it saw, and a
+  // recurrent policy takes one step from the stored h_{t-1}, reset where an episode started.
+  // One pass of the actor gives the distribution; the candidates are drawn from it.
+  std::vector<Eigen::MatrixXd> hidden = rollout.hidden;
+  const Eigen::MatrixXd head = policy_->action_head(rollout.obs, hidden, starts);
+  // Block b of `candidates` holds one candidate action for every state, weighted by weights.col(b).
+  Eigen::MatrixXd candidates, weights;
+  if (spec_.action_kind == ActionKind::discrete) {
+    // The expectation over a categorical policy is a finite sum: exact, no sampling.
+    weights = nn::softmax(head);
+    candidates.resize(n * head.cols(), 1);
+    for (Eigen::Index c = 0; c < head.cols(); ++c)
+      candidates.middleRows(c * n, n).setConstant(static_cast<double>(c));
+  } else {
+    // Antithetic pairs μ ± σε: the same unbiased average with less variance for outcomes that
+    // are monotone in the action around the mean (an odd count leaves the last draw unpaired).
+    const Eigen::RowVectorXd sigma = policy_->log_std().row(0).array().exp();
+    const int samples = config_.policy_samples;
+    weights = Eigen::MatrixXd::Constant(n, samples, 1.0 / samples);
+    candidates.resize(n * samples, head.cols());
+    Eigen::MatrixXd draw(n, head.cols());
+    for (int m = 0; m < samples; ++m) {
+      if (m % 2 == 0) {
+        for (Eigen::Index r = 0; r < n; ++r)
+          for (Eigen::Index j = 0; j < head.cols(); ++j) draw(r, j) = rng_.normal();
+      }
+      const double sign = m % 2 == 0 ? 1.0 : -1.0;
+      candidates.middleRows(m * n, n) = head + sign * (draw.array().rowwise() * sigma.array()).matrix();
+    }
+  }
+  // Every candidate of every state in one batched SCM simulation, at the state's own context.
+  const Eigen::Index blocks = weights.cols();
+  const Eigen::VectorXd outcomes = interventional(rollout.scm_values.replicate(blocks, 1), scm_actions(candidates));
+  Eigen::VectorXd expectation = Eigen::VectorXd::Zero(n);
+  for (Eigen::Index b = 0; b < blocks; ++b) expectation += weights.col(b).cwiseProduct(outcomes.segment(b * n, n));
+  return expectation;
+}
+
 CausalTerms CausalAdvantage::causal_terms(const RolloutBuffer& rollout) {
   if (rollout.scm_values.cols() != static_cast<Eigen::Index>(scm_.variables.size()))
     throw InputError("<rollout>", "scm_values", "one column per SCM variable (" + std::to_string(scm_.variables.size()) +
@@ -226,20 +290,7 @@ CausalTerms CausalAdvantage::causal_terms(const RolloutBuffer& rollout) {
     terms.observational = kernel_regression(actions, terms.interventional, silverman_bandwidth(actions),
                                             spec_.action_kind == ActionKind::discrete);
   } else {
-    if (policy_ == nullptr) throw std::logic_error("CausalAdvantage: the policy estimator needs bind_policy() (PpoTrainer calls it)");
-    Eigen::MatrixXd starts(rollout.num_steps * rollout.num_envs, 1);
-    for (Eigen::Index t = 0; t < rollout.num_steps; ++t)
-      for (Eigen::Index i = 0; i < rollout.num_envs; ++i) starts(rollout.row(t, i), 0) = rollout.episode_starts(t, i);
-    terms.observational = Eigen::VectorXd::Zero(actions.rows());
-    PolicyOutput sampled;
-    // π(·|s_t) exactly as it acted: the stored observations are the normalized ones it saw, and a
-    // recurrent policy takes one step from the stored h_{t-1}, reset where an episode started.
-    for (int m = 0; m < config_.policy_samples; ++m) {
-      std::vector<Eigen::MatrixXd> hidden = rollout.hidden;
-      policy_->act(rollout.obs, hidden, starts, &rng_, sampled);
-      terms.observational += interventional(rollout.scm_values, scm_actions(sampled.actions));
-    }
-    terms.observational /= config_.policy_samples;
+    terms.observational = policy_expectation(rollout);
   }
   terms.phi = terms.interventional - terms.observational;
   return terms;

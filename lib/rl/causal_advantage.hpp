@@ -3,8 +3,9 @@
 ///   A_causal = A_GAE + λ · Φ,  Φ(s_t, a_t) = E[R | do(A = a_t), C = c_t] − E_obs[R | A = a_t]
 /// with C the SCM's non-descendants of the action variables (their values at t are the rollout's
 /// stored scm_values), the interventional term by batched SCM simulation over K noise samples,
-/// and the observational term by Nadaraya–Watson kernel regression over the rollout batch in
-/// action space (default) or under A ~ π(·|s_t) (`policy`). Φ is normalized over the batch
+/// and the observational term under A ~ π(·|s_t) (`policy`, the default: one actor pass, antithetic
+/// draws, all candidates in one batched SCM simulation) or by Nadaraya–Watson kernel regression
+/// over the rollout batch in action space (`kernel`). Φ is normalized over the batch
 /// (zero mean, unit sd) before it is added. λ = 0 does nothing at all (PPO bit for bit).
 #include <Eigen/Core>
 #include <cstdint>
@@ -20,14 +21,14 @@
 namespace cpo::rl {
 
 enum class ObservationalEstimator {
-  kernel,  ///< Nadaraya–Watson over the batch's (action, outcome) pairs
-  policy,  ///< E over actions sampled from the current policy at the same state
+  policy,  ///< E over actions from the current policy at the same state (the default)
+  kernel,  ///< Nadaraya–Watson over the batch's (action, outcome) pairs (kept for study)
 };
 
 struct CausalAdvantageConfig {
   double lambda = 0.0;          ///< weight of Φ (0: plain PPO)
   int k_samples = 8;            ///< noise draws per interventional expectation
-  ObservationalEstimator observational = ObservationalEstimator::kernel;
+  ObservationalEstimator observational = ObservationalEstimator::policy;
   int policy_samples = 4;       ///< actions drawn per state by the `policy` estimator
   /// `ground_truth` (the env's SCM), `expert:FILE` (a spec JSON), `learned` (the env's graph,
   /// mechanisms fit on rollouts) or `learned:FILE` (the graph of a spec).
@@ -42,6 +43,12 @@ struct CausalAdvantageConfig {
 void declare_cpo_section(ConfigSchema& schema);
 /// The typed /cpo section of a resolved config (seed = /train/seed); `file` names errors.
 CausalAdvantageConfig parse_cpo_section(const json& resolved, const std::string& file);
+
+/// The SCM a `/cpo/scm` source names: the env's ground truth, an expert spec file, or (learned,
+/// learned:FILE; `learned` is set) the graph whose mechanisms are to be fit. InputError at
+/// `pointer`/scm for a bad source.
+scm::Scm resolve_scm_source(const std::string& source, const Env& env, const std::string& file,
+                            const std::string& pointer, bool& learned);
 
 /// Parses an `observational` name ("kernel" | "policy"); InputError(file, pointer, ...) otherwise.
 ObservationalEstimator parse_observational(const std::string& name, const std::string& file,
@@ -97,6 +104,8 @@ class CausalAdvantage final : public AdvantageCorrection {
   /// The action values the SCM sees for the rollout's actions (clipped to the spec's bounds).
   Eigen::MatrixXd scm_actions(const Eigen::MatrixXd& actions) const;
   Eigen::VectorXd interventional(const Eigen::MatrixXd& scm_values, const Eigen::MatrixXd& actions);
+  /// E_{a ~ π(·|s_t)}[E[R | do(A = a), C = c_t]] for every transition of the rollout.
+  Eigen::VectorXd policy_expectation(const RolloutBuffer& rollout);
   void refit(const Eigen::MatrixXd& scm_values);
   /// K, or 1 when every variable the interventional term simulates is noise-free (exact).
   int noise_samples() const;

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <functional>
 #include <limits>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -79,6 +80,13 @@ class Env {
   virtual Eigen::VectorXd scm_values() const { return {}; }
   /// The observation that an assignment of the SCM variables (same order) would produce.
   virtual Eigen::VectorXd observe(const Eigen::VectorXd& scm_values) const;
+  /// The SCM variables an agent can read off the raw observation `obs` alone, by name: its sensor
+  /// readings, inverted where a reading measures a function of one variable (e.g. a visibility
+  /// reading gives the fog density). It uses nothing but `obs` and the env's fixed parameters —
+  /// the same code runs on a robot — so it gives the same answer on an env that was never reset.
+  /// The decision-time screen completes the rest from the SCM (scm::complete_assignment).
+  /// Empty for envs without an SCM.
+  virtual std::map<std::string, double> read_observation(const Eigen::VectorXd& /*obs*/) const { return {}; }
   /// The env designer's reference controller for the current state (the action mechanism of
   /// the ground-truth SCM), or nullopt when the env has none.
   virtual std::optional<Eigen::VectorXd> reference_action() const { return std::nullopt; }

@@ -61,6 +61,12 @@ void ActorCritic::act(const Eigen::MatrixXd& obs, std::vector<Eigen::MatrixXd>& 
   }
 }
 
+Eigen::MatrixXd ActorCritic::action_head(const Eigen::MatrixXd& obs, std::vector<Eigen::MatrixXd>& hidden,
+                                         const Eigen::MatrixXd& episode_starts) {
+  if (!recurrent()) return actor_.infer(obs, actor_workspace_);
+  return actor_.infer(trunk_->step(obs, hidden, trunk_workspace_, episode_starts), actor_workspace_);
+}
+
 Eigen::MatrixXd ActorCritic::value(const Eigen::MatrixXd& obs, const std::vector<Eigen::MatrixXd>& hidden) {
   if (!recurrent()) return critic_.infer(obs, critic_workspace_);
   std::vector<Eigen::MatrixXd> scratch = hidden;

@@ -57,6 +57,12 @@ class ActorCritic {
   /// mode (argmax / mean) is taken. No tape.
   void act(const Eigen::MatrixXd& obs, std::vector<Eigen::MatrixXd>& hidden, const Eigen::MatrixXd& episode_starts,
            Rng* rng, PolicyOutput& out);
+  /// The actor's head at `obs` (B x d: the Gaussian's mean, or the logits), advancing `hidden`
+  /// like act() but without running the critic or sampling. The Gaussian's σ is exp(log_std()).
+  Eigen::MatrixXd action_head(const Eigen::MatrixXd& obs, std::vector<Eigen::MatrixXd>& hidden,
+                              const Eigen::MatrixXd& episode_starts);
+  /// The state-independent log σ of the Gaussian, 1 x d (continuous actions).
+  const nn::Matrix& log_std() const { return log_std_.value; }
   /// V(obs) without changing `hidden` (recurrent: one step on a copy, no reset) -> B x 1.
   Eigen::MatrixXd value(const Eigen::MatrixXd& obs, const std::vector<Eigen::MatrixXd>& hidden);
 

@@ -94,6 +94,29 @@ Table simulate(const Scm& scm, Eigen::Index n, const std::vector<Intervention>& 
 
 Table sample(const Scm& scm, Eigen::Index n, Rng& rng) { return simulate(scm, n, {}, rng); }
 
+Eigen::VectorXd complete_assignment(const Scm& scm, const std::map<std::string, double>& known) {
+  std::vector<const double*> fixed(scm.variables.size(), nullptr);
+  for (const auto& [name, value] : known) {
+    const int index = variable_index(scm, name);
+    if (index < 0) throw std::invalid_argument("complete_assignment: unknown variable '" + name + "'");
+    fixed[static_cast<std::size_t>(index)] = &value;
+  }
+  const std::vector<std::vector<Eigen::Index>> columns = parent_columns(scm);
+  Eigen::VectorXd values(static_cast<Eigen::Index>(scm.variables.size()));
+  for (const int v : topological_order(scm.variables, scm.edges)) {
+    const auto vi = static_cast<std::size_t>(v);
+    if (fixed[vi] != nullptr) {
+      values(v) = *fixed[vi];
+      continue;
+    }
+    const Mechanism& mechanism = mechanism_for(scm, scm.variables[vi]);
+    ParentBatch parents(1, static_cast<Eigen::Index>(columns[vi].size()));
+    for (std::size_t p = 0; p < columns[vi].size(); ++p) parents(0, static_cast<Eigen::Index>(p)) = values(columns[vi][p]);
+    values(v) = apply_mechanism(mechanism, parents, Eigen::VectorXd::Constant(1, noise_mean(mechanism.noise)))(0);
+  }
+  return values;
+}
+
 Scm do_intervention(const Scm& scm, const std::vector<Intervention>& interventions) {
   const std::vector<const Intervention*> by_variable = index_interventions(scm, interventions, 1);
   Scm mutilated = scm;

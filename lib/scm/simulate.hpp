@@ -52,6 +52,14 @@ Eigen::VectorXd expected_outcome(const Scm& scm, const Table& context,
                                  const std::vector<Intervention>& interventions, const std::string& outcome,
                                  int noise_samples, Rng& rng);
 
+/// One full assignment from a partial one: the `known` variables keep their values and every
+/// other variable, in topological order, takes its mechanism's value at its parents with the
+/// noise at its mean (the prior's centre for roots). What an agent can say about the variables
+/// it cannot read, given those it can (e.g. road friction from a rain reading). Returns the
+/// values in variable order; std::invalid_argument for an unknown name, InputError when an
+/// unknown variable has no mechanism.
+Eigen::VectorXd complete_assignment(const Scm& scm, const std::map<std::string, double>& known);
+
 /// The answer of a counterfactual query.
 struct CounterfactualResult {
   double estimate = 0.0;  ///< E[outcome in the counterfactual world | evidence]

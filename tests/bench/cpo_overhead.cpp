@@ -26,7 +26,7 @@ rl::ExperimentConfig driving_config() {
 /// Times iterate() of a trainer with (`lambda` > 0) or without the causal advantage, whose
 /// observational term uses `estimator`.
 void run_iterations(benchmark::State& state, double lambda,
-                    rl::ObservationalEstimator estimator = rl::ObservationalEstimator::kernel) {
+                    rl::ObservationalEstimator estimator = rl::ObservationalEstimator::policy) {
   const rl::ExperimentConfig config = driving_config();
   std::shared_ptr<rl::CausalAdvantage> correction;
   if (lambda > 0.0) {
@@ -46,14 +46,16 @@ void run_iterations(benchmark::State& state, double lambda,
 }
 
 void BM_PpoIteration(benchmark::State& state) { run_iterations(state, 0.0); }
+/// The default `policy` estimator: one actor pass and one batched SCM simulation of the taken
+/// and policy_samples (4) drawn actions per iteration.
 void BM_CpoIteration(benchmark::State& state) { run_iterations(state, 0.5); }
-/// The `policy` estimator: policy_samples (4) more batched SCM simulations per iteration.
-void BM_CpoPolicyEstimatorIteration(benchmark::State& state) {
-  run_iterations(state, 0.5, rl::ObservationalEstimator::policy);
+/// The `kernel` estimator (kept for study): one SCM simulation and an n x n kernel regression.
+void BM_CpoKernelEstimatorIteration(benchmark::State& state) {
+  run_iterations(state, 0.5, rl::ObservationalEstimator::kernel);
 }
 BENCHMARK(BM_PpoIteration)->Unit(benchmark::kMillisecond)->Iterations(4);
 BENCHMARK(BM_CpoIteration)->Unit(benchmark::kMillisecond)->Iterations(4);
-BENCHMARK(BM_CpoPolicyEstimatorIteration)->Unit(benchmark::kMillisecond)->Iterations(4);
+BENCHMARK(BM_CpoKernelEstimatorIteration)->Unit(benchmark::kMillisecond)->Iterations(4);
 
 }  // namespace
 

@@ -47,7 +47,7 @@ void evaluate(benchmark::State& state, const std::string& condition, bool refere
 }
 
 void register_all() {
-  for (const char* condition : {"train", "clear", "fog", "monsoon", "sensor_dropout", "occlusion"}) {
+  for (const char* condition : {"train", "clear", "fog", "monsoon", "decoy", "sensor_dropout", "occlusion"}) {
     for (bool reference : {true, false}) {
       benchmark::RegisterBenchmark((std::string(reference ? "reference/" : "random/") + condition).c_str(),
                                    [condition, reference](benchmark::State& s) { evaluate(s, condition, reference); })

@@ -83,7 +83,8 @@ TEST(CfsDriving, ExplainsABrakingDecisionOfTheReferenceController) {
         EXPECT_NEAR(e.beta.col(1).sum(), 1.0, 1e-12);
         EXPECT_EQ(e.counterfactual.quantity, "braking probability");
         EXPECT_EQ(e.counterfactual.before, 1.0);
-        EXPECT_EQ(e.sentence.rfind("braking triggered by ", 0), 0u) << e.sentence;
+        EXPECT_EQ(e.decisions[1], "braking");
+        EXPECT_NE(e.sentence.find("; braking driven by "), std::string::npos) << e.sentence;
         found = true;
       }
       const cpo::rl::Step step = env->step(action);

@@ -1,5 +1,5 @@
 // scripts/driving_shift.sh --quick (the WeatherShift table end to end: training, evaluation under
-// two conditions, cpo-compare) and cpo-compare's own command line.
+// three conditions with and without the causal screen, cpo-compare) and cpo-compare's own command line.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -32,8 +32,8 @@ TEST(DrivingShift, QuickRunWritesTheTablesAndResumes) {
   const cpo::e2e::BinaryRun first = cpo::e2e::run_command(shift_command(out));
   ASSERT_EQ(first.exit_code, 0) << first.err;
   const json table = json::parse(first.out);
-  for (const char* method : {"ppo", "cpo", "cpo_policy", "cpo_tuned"}) {
-    for (const char* condition : {"train", "monsoon"}) {
+  for (const char* method : {"ppo", "cpo", "ppo_screen", "cpo_screen"}) {
+    for (const char* condition : {"train", "monsoon", "decoy"}) {
       for (const char* metric : {"return", "success_rate", "collision_rate", "cfs", "latency_p99_ms"}) {
         const json& cell = table.at("methods").at(method).at(condition).at(metric);
         EXPECT_EQ(cell.at("n").get<int>(), 2) << method << " " << condition << " " << metric;
@@ -44,19 +44,30 @@ TEST(DrivingShift, QuickRunWritesTheTablesAndResumes) {
     EXPECT_EQ(table.at("methods").at(method).at("across").at("stability").at("n").get<int>(), 2);
   }
   EXPECT_TRUE(table.at("tests").at("cpo_vs_ppo").at("monsoon").at("collision_rate").contains("p"));
-  EXPECT_TRUE(table.at("tests").at("cpo_policy_vs_ppo").at("train").at("cfs").contains("p"));
+  EXPECT_TRUE(table.at("tests").at("cpo_screen_vs_ppo").at("decoy").at("cfs").contains("p"));
   EXPECT_EQ(table.at("paper").at("label"), "paper");
-  for (const char* file : {"table.md", "table.csv", "table.json", "goals.md", "timing.tsv",
-                           "cpo-seed2/eval-monsoon.json", "ppo-seed1/traces-train.jsonl"})
+  for (const char* file : {"table.md", "table.csv", "table.json", "goals.md", "fog_attribution.md", "timing.tsv",
+                           "cpo-seed2/eval-monsoon.json", "ppo-seed1/eval-train.traces.jsonl",
+                           "ppo-seed1/eval-screen-decoy.json", "cpo-seed2/eval-screen-train.traces.jsonl"})
     EXPECT_TRUE(fs::exists(out / file)) << file;
+  // The screened methods are the same runs evaluated behind the screen; their traces say so.
+  EXPECT_FALSE(fs::exists(out / "ppo_screen-seed1")) << "M_screen trains nothing of its own";
+  const json screened = json::parse(cpo::read_file(out / "ppo-seed1/eval-screen-decoy.json"));
+  EXPECT_TRUE(screened.at("screen").at("enabled").get<bool>());
+  EXPECT_TRUE(screened.at("attribution").contains("values"));
+  EXPECT_FALSE(json::parse(cpo::read_file(out / "ppo-seed1/eval-decoy.json")).contains("screen"));
+  const std::string trace_line = cpo::read_file(out / "cpo-seed2/eval-screen-train.traces.jsonl");
+  EXPECT_TRUE(json::parse(trace_line.substr(0, trace_line.find('\n'))).contains("screen"));
+  const std::string fog = cpo::read_file(out / "fog_attribution.md");
+  EXPECT_NE(fog.find("| cpo_screen |"), std::string::npos) << fog;
   const std::string markdown = cpo::read_file(out / "table.md");
   EXPECT_NE(markdown.find("| cpo (paper) | train |"), std::string::npos) << markdown;
   const std::string goals = cpo::read_file(out / "goals.md");
   EXPECT_NE(goals.find("| cpo | return kept under monsoon"), std::string::npos) << goals;
-  EXPECT_NE(goals.find("| cpo_policy | collision rate under monsoon"), std::string::npos) << goals;
+  EXPECT_NE(goals.find("| ppo_screen | collision rate under monsoon"), std::string::npos) << goals;
+  EXPECT_NE(goals.find("| cpo | decision + explanation latency p99"), std::string::npos) << goals;
   // The CPO runs really are CPO: their training logged the causal term.
   EXPECT_TRUE(json::parse(cpo::read_file(out / "cpo-seed1.train.json")).at("final").contains("causal/phi_mean"));
-  EXPECT_TRUE(json::parse(cpo::read_file(out / "cpo_policy-seed2.train.json")).at("final").contains("causal/phi_mean"));
   EXPECT_FALSE(json::parse(cpo::read_file(out / "ppo-seed1.train.json")).at("final").contains("causal/phi_mean"));
 
   // A second invocation keeps every finished run and evaluation: the same numbers (latency aside).

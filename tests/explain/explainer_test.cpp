@@ -38,6 +38,54 @@ class ReferenceActor final : public Agent {
   Eigen::VectorXd act(const Eigen::VectorXd&, const rl::Env& env) override { return *env.reference_action(); }
 };
 
+TEST(ExplainerSentence, NamesAnAccelerationWithoutCausesAsSuch) {
+  CrossingWorld env;
+  CausalExplainer explainer(ground_truth_scm(env), env.spec(), default_explainer_options(env.spec()));
+  Rng rng(1);
+  const ExplainPolicy constant = observation_policy([](const Eigen::VectorXd&) { return Eigen::VectorXd::Constant(1, 0.14); },
+                                                    {"accel"});
+  const Explanation e = explainer.explain(env, crossing_state(0.2, 30.0, 1.0), constant, rng);
+  EXPECT_EQ(e.sentence, "accelerating (accel +0.14): no observed variable changes it");
+}
+
+TEST(ExplainerSentence, TheCounterfactualIsTheSmallestChangeThatChangesTheDecision) {
+  CrossingWorld env;
+  CausalExplainer explainer(ground_truth_scm(env), env.spec(), default_explainer_options(env.spec()));
+  Rng rng(1);
+  // accel = -0.5 ped_vy at ped_vy = 0.08: -0.04, inside the ±0.05 dead band: holding speed. The
+  // ped_vy step is 0.4 m/s; one step down (-0.32) gives +0.16, accelerating (the nearer side
+  // first on a tie); hiding the pedestrian (detected = 0) gives 0, still holding speed.
+  const Explanation e = explainer.explain(env, crossing_state(0.3, 20.0, 0.08), braking_policy(), rng);
+  ASSERT_FALSE(e.top_causes.empty());
+  EXPECT_EQ(e.top_causes[0].first, "ped_vy");
+  EXPECT_EQ(e.decisions, std::vector<std::string>{"holding speed"});
+  const Counterfactual& cf = e.counterfactual;
+  EXPECT_TRUE(cf.changes_decision);
+  EXPECT_EQ(cf.variable, "ped_vy");
+  EXPECT_NEAR(cf.counterfactual, 0.08 - 0.4, 1e-12);
+  EXPECT_EQ(cf.decision, "accelerating");
+  EXPECT_NEAR(cf.output_after, 0.16, 1e-12);
+  EXPECT_NE(e.sentence.find("holding speed (accel -0.04); holding speed driven by ped_vy"), std::string::npos) << e.sentence;
+  EXPECT_NE(e.sentence.find("if ped_vy were -0.32 instead of 0.08, it would be accelerating (accel -0.04 → +0.16"),
+            std::string::npos)
+      << e.sentence;
+}
+
+TEST(ExplainerSentence, SaysWhenNoSingleCauseChangesTheDecision) {
+  CrossingWorld env;
+  CausalExplainer explainer(ground_truth_scm(env), env.spec(), default_explainer_options(env.spec()));
+  Rng rng(1);
+  // Hard braking that the pedestrian's speed modulates but never lifts: accel = -5 - ped_vy.
+  const ExplainPolicy hard = observation_policy(
+      [](const Eigen::VectorXd& obs) { return Eigen::VectorXd::Constant(1, -5.0 - obs(2)); }, {"accel"});
+  const Explanation e = explainer.explain(env, crossing_state(0.3, 20.0, 1.0), hard, rng);
+  ASSERT_FALSE(e.top_causes.empty());
+  EXPECT_FALSE(e.counterfactual.changes_decision);
+  EXPECT_EQ(e.decisions, std::vector<std::string>{"braking"});
+  EXPECT_NE(e.sentence.find("; no single cause changes it"), std::string::npos) << e.sentence;
+  EXPECT_EQ(e.sentence.find("would"), std::string::npos) << "no counterfactual that changes nothing: " << e.sentence;
+}
+
 TEST(Explainer, ReferenceEffectsAreTheControllerSlopesTimesTheSteps) {
   CrossingWorld env;
   const scm::Scm scm = ground_truth_scm(env);
@@ -87,9 +135,13 @@ TEST(Explainer, CounterfactualOfTheTopCauseMovesTheRightWay) {
   EXPECT_NEAR(cf.before, before, 1e-12);
   EXPECT_NEAR(cf.after, 0.5, 1e-12);  // an unseen pedestrian: accel 0
   EXPECT_EQ(cf.noise_samples, 1);     // no noisy descendant: exact
+  EXPECT_TRUE(cf.changes_decision);
+  EXPECT_EQ(cf.decision, "holding speed");
+  EXPECT_EQ(e.decisions, std::vector<std::string>{"braking"});
   EXPECT_EQ(e.sentence,
-            "braking triggered by detected (β=0.79), ped_vy (β=0.21); counterfactual: if detected were 0, "
-            "braking probability would fall from 93% to 50%");
+            "braking (accel -0.75); braking driven by detected (β=0.79), ped_vy (β=0.21); counterfactual: if "
+            "detected were 0 instead of 1, it would be holding speed (accel -0.75 → +0.00; braking probability "
+            "93% → 50%)");
   const nlohmann::json j = explanation_to_json(e);
   EXPECT_EQ(j["counterfactual"]["variable"], "detected");
   EXPECT_EQ(j["top_causes"][1]["variable"], "ped_vy");

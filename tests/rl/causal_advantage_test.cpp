@@ -96,6 +96,7 @@ TEST(CausalAdvantage, PhiOnAProductScmMatchesAHandComputation) {
   ProductWorld env;
   CausalAdvantageConfig config;
   config.lambda = 0.5;
+  config.observational = ObservationalEstimator::kernel;
   CausalAdvantage correction(config, env);
   EXPECT_EQ(correction.context_variables(), std::vector<std::string>{"C"});
 
@@ -206,6 +207,7 @@ TEST(CausalAdvantage, LearnedScmIsFitOnTheRollout) {
   ProductWorld env;
   CausalAdvantageConfig config;
   config.scm = "learned";
+  config.observational = ObservationalEstimator::kernel;  // no policy needed to test the fit
   CausalAdvantage correction(config, env);
   EXPECT_TRUE(correction.scm().mechanisms.empty());
   RolloutBuffer rollout = product_rollout({1.0, -1.0, 2.0, 0.5}, {0.5, 0.5, -0.5, 1.0});

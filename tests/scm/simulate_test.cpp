@@ -33,6 +33,25 @@ Scm nonlinear() {
 
 double column_mean(const Table& table, const std::string& name) { return table.values.col(table.column(name)).mean(); }
 
+TEST(CompleteAssignment, KnownValuesStayAndTheRestTakeTheirMechanismsAtTheNoiseMean) {
+  const Scm lg = linear_gaussian();
+  // Z known: T = 0.8 Z, Y = 2 T + 1.5 Z + 1 (noise at its mean 0).
+  const Eigen::VectorXd values = complete_assignment(lg, {{"Z", 2.0}});
+  EXPECT_DOUBLE_EQ(values(0), 2.0);
+  EXPECT_DOUBLE_EQ(values(1), 1.6);
+  EXPECT_DOUBLE_EQ(values(2), 2.0 * 1.6 + 1.5 * 2.0 + 1.0);
+  // A known child does not move its parents (no abduction): Z at its prior mean 0.
+  const Eigen::VectorXd from_t = complete_assignment(lg, {{"T", 1.0}});
+  EXPECT_DOUBLE_EQ(from_t(0), 0.0);
+  EXPECT_DOUBLE_EQ(from_t(2), 2.0 + 1.0);
+  // Uniform noise at its mean: Z ~ U(0, 1) -> 0.5; threshold B at the mean of its noise.
+  const Eigen::VectorXd nl = complete_assignment(nonlinear(), {});
+  EXPECT_DOUBLE_EQ(nl(0), 0.5);
+  EXPECT_DOUBLE_EQ(nl(2), 0.25);
+  EXPECT_DOUBLE_EQ(nl(3), 0.0);
+  EXPECT_THROW(complete_assignment(lg, {{"W", 1.0}}), std::invalid_argument);
+}
+
 TEST(Simulate, SamplesAreReproducibleFromTheSeed) {
   const Scm scm = nonlinear();
   Rng a(7), b(7), c(8);

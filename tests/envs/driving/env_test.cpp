@@ -1,7 +1,9 @@
 /// The driving env's interface: spec, conditions, determinism, clone, observe().
 #include <gtest/gtest.h>
 
+#include <memory>
 #include <set>
+#include <vector>
 
 #include "core/error.hpp"
 #include "episodes.hpp"
@@ -46,7 +48,7 @@ TEST(DrivingEnv, SpecNamesEveryFeatureAndItsScmVariable) {
 TEST(DrivingEnv, UnknownConditionIsAnInputError) {
   DrivingEnv env;
   EXPECT_THROW(env.set_condition("snow"), InputError);
-  for (const char* name : {"train", "clear", "fog", "monsoon", "sensor_dropout", "occlusion"})
+  for (const char* name : {"train", "clear", "fog", "monsoon", "decoy", "sensor_dropout", "occlusion"})
     EXPECT_NO_THROW(env.set_condition(name));
   EXPECT_THROW(rl::make_env("driving", {{"condition", "snow"}}), InputError);
   EXPECT_THROW(rl::make_env("driving", {{"weather", "fog"}}), InputError);
@@ -74,6 +76,34 @@ TEST(DrivingEnv, ConditionIsTheSelectedOneAndTakesEffectAtTheNextReset) {
   EXPECT_EQ(env.reset(12), monsoon.reset(12));
   EXPECT_EQ(env.scm_values(), monsoon.scm_values());
   EXPECT_EQ(env.condition(), "monsoon");
+}
+
+TEST(DrivingEnv, ACollisionIsChargedThePenaltyOnItsStep) {
+  // Full throttle straight ahead on a seed whose run hits something: the step that collides
+  // pays the configured charge on top of the step reward, every other step is unchanged.
+  auto run = [](double penalty) {
+    std::unique_ptr<rl::Env> env = rl::make_env("driving", {{"collision_penalty", penalty}});
+    env->reset(3);
+    std::vector<double> rewards;
+    Eigen::VectorXd full_throttle(2);
+    full_throttle << 0.0, 1.0;
+    for (;;) {
+      const rl::Step step = env->step(full_throttle);
+      rewards.push_back(step.reward);
+      if (step.terminated || step.truncated) {
+        EXPECT_EQ(step.cost, 1.0) << "this seed's full-throttle run collides";
+        break;
+      }
+    }
+    return rewards;
+  };
+  const std::vector<double> charged = run(10.0), free = run(0.0);
+  ASSERT_EQ(charged.size(), free.size());
+  for (std::size_t i = 0; i + 1 < charged.size(); ++i) EXPECT_EQ(charged[i], free[i]);
+  EXPECT_DOUBLE_EQ(charged.back(), free.back() - 10.0);
+  EXPECT_DOUBLE_EQ(DrivingEnv().sim().world().collision_penalty, 10.0) << "the documented default";
+  EXPECT_THROW(rl::make_env("driving", {{"collision_penalty", -1.0}}), InputError);
+  EXPECT_THROW(rl::make_env("driving", {{"collision_penalty", "high"}}), InputError);
 }
 
 TEST(DrivingEnv, SameSeedSameTrajectoryDifferentSeedsDiffer) {

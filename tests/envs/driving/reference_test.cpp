@@ -21,7 +21,7 @@ TEST_P(ReferenceInCondition, SucceedsWithoutCollisions) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Conditions, ReferenceInCondition,
-                         ::testing::Values("train", "clear", "fog", "monsoon", "sensor_dropout", "occlusion"));
+                         ::testing::Values("train", "clear", "fog", "monsoon", "decoy", "sensor_dropout", "occlusion"));
 
 }  // namespace
 }  // namespace cpo::envs::driving

@@ -21,7 +21,7 @@ namespace {
 const std::set<std::string> kContextRoots = {"district", "rain_intensity", "fog_density", "parking_occupancy",
                                              "sensor_fault", "detection_draw", "crosswalk_status"};
 
-const std::vector<std::string> kConditions = {"train", "clear", "fog", "monsoon", "sensor_dropout", "occlusion"};
+const std::vector<std::string> kConditions = {"train", "clear", "fog", "monsoon", "decoy", "sensor_dropout", "occlusion"};
 
 /// Logged SCM values (rows) of reference and random episodes in `condition`.
 Eigen::MatrixXd record(const std::string& condition, int episodes) {
@@ -87,6 +87,9 @@ TEST(DrivingScm, LatentDistrictConfoundsFogOnlyInTraining) {
   EXPECT_GT(correlation("train"), 0.7);
   EXPECT_LT(std::abs(correlation("fog")), 0.15);
   EXPECT_LT(std::abs(correlation("monsoon")), 0.15);
+  // decoy reverses the cue: dense districts are clear, sparse ones foggy.
+  EXPECT_TRUE(has_edge("decoy", "district", "fog_density"));
+  EXPECT_LT(correlation("decoy"), -0.7);
 }
 
 TEST(DrivingScm, MechanismsReproduceTheLoggedVariables) {
