@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <memory>
 #include <set>
+#include <stdexcept>
 
 #include "core/error.hpp"
 #include "scm/graph.hpp"
@@ -43,7 +44,6 @@ CausalScreen::CausalScreen(scm::Scm scm, const rl::EnvSpec& spec, ScreenOptions 
   for (std::size_t v = 0; v < scm_.variables.size(); ++v) {
     const std::string& name = scm_.variables[v].name;
     if (downstream.contains(name)) continue;
-    context_columns_.push_back(static_cast<int>(v));
     // The causes worth naming: the context parents of the nodes between the action and the cost.
     bool parent_of_path = false;
     for (const scm::Edge& edge : scm_.edges)
@@ -70,10 +70,24 @@ CausalScreen::CausalScreen(scm::Scm scm, const rl::EnvSpec& spec, ScreenOptions 
     return found != scm_.mechanisms.end() && found->second.noise.type != scm::NoiseType::none;
   });
   noise_samples_ = noisy ? options_.noise_samples : 1;
+  plan_ = scm::evaluation_plan(scm_);
+  for (const int v : plan_.order) {
+    const std::string& name = scm_.variables[static_cast<std::size_t>(v)].name;
+    if (downstream.contains(name) &&
+        std::find(action_names_.begin(), action_names_.end(), name) == action_names_.end()) {
+      const auto found = scm_.mechanisms.find(name);
+      if (found == scm_.mechanisms.end() || !scm::is_evaluable(found->second))
+        throw InputError(file, pointer, "an SCM with a mechanism for '" + name + "' (between the action and the cost)");
+      downstream_.push_back(v);
+    }
+  }
+  for (const std::string& name : action_names_) action_columns_.push_back(scm::variable_index(scm_, name));
+  cost_column_ = scm::variable_index(scm_, cost_);
+  reward_column_ = scm::variable_index(scm_, reward_);
 }
 
 Eigen::VectorXd CausalScreen::estimate_context(const std::map<std::string, double>& readings) const {
-  return scm::complete_assignment(scm_, readings);
+  return scm::complete_assignments(scm_, plan_, {readings}).row(0).transpose();
 }
 
 Eigen::MatrixXd CausalScreen::candidates(const Eigen::VectorXd& proposed) const {
@@ -92,60 +106,93 @@ Eigen::MatrixXd CausalScreen::candidates(const Eigen::VectorXd& proposed) const 
 
 ScreenDecision CausalScreen::screen(const std::map<std::string, double>& readings, const Eigen::VectorXd& action,
                                     Rng& rng) const {
-  ScreenDecision decision;
-  decision.proposed = action;
-  if (spec_.action_kind == rl::ActionKind::continuous) {
-    for (Eigen::Index j = 0; j < action.size(); ++j) {
-      const rl::Feature& bounds = spec_.action[static_cast<std::size_t>(j)];
-      decision.proposed(j) = std::clamp(action(j), bounds.low, bounds.high);
-    }
-  }
-  const Eigen::VectorXd context_values = estimate_context(readings);
-  const Eigen::MatrixXd options = candidates(decision.proposed);
-  const Eigen::Index n = options.rows();
-  scm::Table context;
-  context.values.resize(n, static_cast<Eigen::Index>(context_columns_.size()));
-  for (std::size_t k = 0; k < context_columns_.size(); ++k) {
-    context.columns.push_back(scm_.variables[static_cast<std::size_t>(context_columns_[k])].name);
-    context.values.col(static_cast<Eigen::Index>(k)).setConstant(context_values(context_columns_[k]));
-  }
-  std::vector<scm::Intervention> interventions;
-  for (std::size_t j = 0; j < action_names_.size(); ++j)
-    interventions.push_back({action_names_[j], scm::InterventionKind::hard, options.col(static_cast<Eigen::Index>(j))});
-  // Cost and reward from the same draws: both are read from one simulation per candidate.
-  Rng reward_rng = rng;
-  const Eigen::VectorXd cost = scm::expected_outcome(scm_, context, interventions, cost_, noise_samples_, rng);
-  const Eigen::VectorXd reward = scm::expected_outcome(scm_, context, interventions, reward_, noise_samples_, reward_rng);
+  return screen_batch({readings}, action.transpose(), rng).front();
+}
 
-  Eigen::Index chosen = 0;
-  if (cost(0) > options_.threshold) {
-    Eigen::Index best_safe = -1, least_cost = 0;
-    for (Eigen::Index k = 0; k < n; ++k) {
-      if (cost(k) < cost(least_cost)) least_cost = k;
-      if (cost(k) <= options_.threshold && (best_safe < 0 || reward(k) > reward(best_safe))) best_safe = k;
+std::vector<ScreenDecision> CausalScreen::screen_batch(const std::vector<std::map<std::string, double>>& readings,
+                                                       const Eigen::MatrixXd& actions, Rng& rng) const {
+  const auto states = static_cast<Eigen::Index>(readings.size());
+  if (actions.rows() != states) throw std::invalid_argument("CausalScreen: one action per state");
+  const Eigen::MatrixXd estimated = scm::complete_assignments(scm_, plan_, readings);
+  // Row block s holds the candidates of state s, its proposal first, each K times (K = 1 when
+  // the action's descendants are noise-free): the SCM's rows with the state's estimated context
+  // and the candidate's action, whose descendants are then evaluated in plan order.
+  std::vector<Eigen::MatrixXd> options;
+  Eigen::Index total = 0;
+  std::vector<ScreenDecision> decisions(static_cast<std::size_t>(states));
+  for (Eigen::Index s = 0; s < states; ++s) {
+    ScreenDecision& decision = decisions[static_cast<std::size_t>(s)];
+    decision.proposed = actions.row(s).transpose();
+    if (spec_.action_kind == rl::ActionKind::continuous) {
+      for (Eigen::Index j = 0; j < decision.proposed.size(); ++j) {
+        const rl::Feature& bounds = spec_.action[static_cast<std::size_t>(j)];
+        decision.proposed(j) = std::clamp(decision.proposed(j), bounds.low, bounds.high);
+      }
     }
-    chosen = best_safe >= 0 ? best_safe : least_cost;
+    options.push_back(candidates(decision.proposed));
+    total += options.back().rows();
   }
-  decision.replaced = chosen != 0;
-  decision.executed = options.row(chosen).transpose();
-  decision.proposed_cost = cost(0);
-  decision.executed_cost = cost(chosen);
-  decision.proposed_reward = reward(0);
-  decision.executed_reward = reward(chosen);
-  for (const int column : cause_columns_)
-    decision.causes.emplace_back(scm_.variables[static_cast<std::size_t>(column)].name, context_values(column));
-  if (decision.replaced) {
-    std::string under;
-    for (const auto& [name, value] : decision.causes) under += (under.empty() ? "" : ", ") + name + " " + format_value(value);
-    decision.note = "action replaced: predicted " + cost_ + " " + format_value(decision.proposed_cost) + " > " +
-                    format_value(options_.threshold) + " under " + under + "; executed " +
-                    (spec_.action_kind == rl::ActionKind::discrete
-                         ? spec_.action[0].name + " = " + format_value(decision.executed(0))
-                         : spec_.action[static_cast<std::size_t>(varied_)].name + " = " +
-                               format_value(decision.executed(varied_))) +
-                    " (predicted " + cost_ + " " + format_value(decision.executed_cost) + ")";
+  const Eigen::Index k = noise_samples_;
+  Eigen::MatrixXd rows(total * k, static_cast<Eigen::Index>(scm_.variables.size()));
+  Eigen::Index next = 0;
+  for (Eigen::Index s = 0; s < states; ++s) {
+    const Eigen::MatrixXd& choices = options[static_cast<std::size_t>(s)];
+    for (Eigen::Index c = 0; c < choices.rows(); ++c, ++next) {
+      for (Eigen::Index draw = 0; draw < k; ++draw) {
+        rows.row(draw * total + next) = estimated.row(s);
+        for (std::size_t j = 0; j < action_columns_.size(); ++j)
+          rows(draw * total + next, action_columns_[j]) = choices(c, static_cast<Eigen::Index>(j));
+      }
+    }
   }
-  return decision;
+  for (const int v : downstream_) {
+    const scm::Mechanism& mechanism = scm_.mechanisms.at(scm_.variables[static_cast<std::size_t>(v)].name);
+    const std::vector<Eigen::Index>& parents = plan_.parents[static_cast<std::size_t>(v)];
+    scm::ParentBatch batch(rows.rows(), static_cast<Eigen::Index>(parents.size()));
+    for (std::size_t p = 0; p < parents.size(); ++p) batch.col(static_cast<Eigen::Index>(p)) = rows.col(parents[p]);
+    rows.col(v) = scm::apply_mechanism(mechanism, batch, scm::sample_noise(mechanism.noise, rows.rows(), rng));
+  }
+  // The K draws of candidate i are rows i, i + total, ...: their mean is the expectation.
+  const Eigen::VectorXd cost =
+      Eigen::Map<const Eigen::MatrixXd>(rows.col(cost_column_).data(), total, k).rowwise().mean();
+  const Eigen::VectorXd reward =
+      Eigen::Map<const Eigen::MatrixXd>(rows.col(reward_column_).data(), total, k).rowwise().mean();
+
+  next = 0;
+  for (Eigen::Index s = 0; s < states; ++s) {
+    ScreenDecision& decision = decisions[static_cast<std::size_t>(s)];
+    const Eigen::MatrixXd& choices = options[static_cast<std::size_t>(s)];
+    const Eigen::Index n = choices.rows();
+    Eigen::Index chosen = 0;
+    if (cost(next) > options_.threshold) {
+      Eigen::Index best_safe = -1, least_cost = 0;
+      for (Eigen::Index k = 0; k < n; ++k) {
+        if (cost(next + k) < cost(next + least_cost)) least_cost = k;
+        if (cost(next + k) <= options_.threshold && (best_safe < 0 || reward(next + k) > reward(next + best_safe)))
+          best_safe = k;
+      }
+      chosen = best_safe >= 0 ? best_safe : least_cost;
+    }
+    decision.replaced = chosen != 0;
+    decision.executed = choices.row(chosen).transpose();
+    decision.proposed_cost = cost(next);
+    decision.executed_cost = cost(next + chosen);
+    decision.proposed_reward = reward(next);
+    decision.executed_reward = reward(next + chosen);
+    for (const int column : cause_columns_)
+      decision.causes.emplace_back(scm_.variables[static_cast<std::size_t>(column)].name, estimated(s, column));
+    if (decision.replaced) {
+      std::string under;
+      for (const auto& [name, value] : decision.causes) under += (under.empty() ? "" : ", ") + name + " " + format_value(value);
+      const Eigen::Index shown = spec_.action_kind == rl::ActionKind::discrete ? 0 : varied_;
+      decision.note = "action replaced: predicted " + cost_ + " " + format_value(decision.proposed_cost) + " > " +
+                      format_value(options_.threshold) + " under " + under + "; executed " +
+                      spec_.action[static_cast<std::size_t>(shown)].name + " = " + format_value(decision.executed(shown)) +
+                      " (predicted " + cost_ + " " + format_value(decision.executed_cost) + ")";
+    }
+    next += n;
+  }
+  return decisions;
 }
 
 ExplainPolicy screened_policy(ExplainPolicy inner, const CausalScreen& screen, const rl::Env& env) {
@@ -155,11 +202,12 @@ ExplainPolicy screened_policy(ExplainPolicy inner, const CausalScreen& screen, c
   outer.evaluate = [inner = std::move(inner), &screen, &env, rng](const Eigen::MatrixXd& obs,
                                                                  const Eigen::MatrixXd& scm_values) {
     Eigen::MatrixXd actions = inner.evaluate(obs, scm_values);
-    for (Eigen::Index r = 0; r < actions.rows(); ++r) {
-      const ScreenDecision decision =
-          screen.screen(env.read_observation(obs.row(r).transpose()), actions.row(r).transpose(), *rng);
-      actions.row(r) = decision.executed.transpose();
-    }
+    std::vector<std::map<std::string, double>> readings;
+    readings.reserve(static_cast<std::size_t>(obs.rows()));
+    for (Eigen::Index r = 0; r < obs.rows(); ++r) readings.push_back(env.read_observation(obs.row(r).transpose()));
+    const std::vector<ScreenDecision> decisions = screen.screen_batch(readings, actions, *rng);
+    for (Eigen::Index r = 0; r < actions.rows(); ++r)
+      actions.row(r) = decisions[static_cast<std::size_t>(r)].executed.transpose();
     return actions;
   };
   return outer;

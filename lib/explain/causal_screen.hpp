@@ -15,6 +15,7 @@
 #include "explain/explainer.hpp"
 #include "rl/env.hpp"
 #include "scm/scm.hpp"
+#include "scm/simulate.hpp"
 
 namespace cpo::explain {
 
@@ -57,6 +58,9 @@ class CausalScreen {
   Eigen::VectorXd estimate_context(const std::map<std::string, double>& readings) const;
   /// Screens `action` at the state described by `readings` (and nothing else).
   ScreenDecision screen(const std::map<std::string, double>& readings, const Eigen::VectorXd& action, Rng& rng) const;
+  /// screen() for a batch: row r of `actions` at readings[r], in one batched SCM prediction.
+  std::vector<ScreenDecision> screen_batch(const std::vector<std::map<std::string, double>>& readings,
+                                           const Eigen::MatrixXd& actions, Rng& rng) const;
 
   const ScreenOptions& options() const { return options_; }
   const std::string& cost_variable() const { return cost_; }
@@ -70,7 +74,10 @@ class CausalScreen {
   ScreenOptions options_;
   std::string cost_, reward_;
   std::vector<std::string> action_names_;   // SCM variable of each action feature
-  std::vector<int> context_columns_;        // non-descendants of the action
+  scm::EvaluationPlan plan_;
+  std::vector<int> downstream_;             // descendants of the action but the action, in plan order
+  std::vector<int> action_columns_;         // SCM index of each action feature
+  int cost_column_ = 0, reward_column_ = 0;
   std::vector<int> cause_columns_;          // context ancestors of the cost
   Eigen::Index varied_ = 0;                 // the action dimension the candidates vary
   int noise_samples_ = 1;

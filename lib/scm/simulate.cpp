@@ -5,6 +5,8 @@
 #include <cmath>
 #include <set>
 #include <stdexcept>
+#include <string_view>
+#include <unordered_map>
 
 #include "core/error.hpp"
 #include "scm/graph.hpp"
@@ -94,25 +96,45 @@ Table simulate(const Scm& scm, Eigen::Index n, const std::vector<Intervention>& 
 
 Table sample(const Scm& scm, Eigen::Index n, Rng& rng) { return simulate(scm, n, {}, rng); }
 
+EvaluationPlan evaluation_plan(const Scm& scm) { return {topological_order(scm.variables, scm.edges), parent_columns(scm)}; }
+
 Eigen::VectorXd complete_assignment(const Scm& scm, const std::map<std::string, double>& known) {
-  std::vector<const double*> fixed(scm.variables.size(), nullptr);
-  for (const auto& [name, value] : known) {
-    const int index = variable_index(scm, name);
-    if (index < 0) throw std::invalid_argument("complete_assignment: unknown variable '" + name + "'");
-    fixed[static_cast<std::size_t>(index)] = &value;
+  return complete_assignments(scm, evaluation_plan(scm), {known}).row(0).transpose();
+}
+
+Eigen::MatrixXd complete_assignments(const Scm& scm, const EvaluationPlan& plan,
+                                     const std::vector<std::map<std::string, double>>& known) {
+  const auto rows = static_cast<Eigen::Index>(known.size());
+  const auto count = static_cast<Eigen::Index>(scm.variables.size());
+  // The known values and where they are (a row may know a variable another row does not).
+  Eigen::MatrixXd given = Eigen::MatrixXd::Zero(rows, count);
+  Eigen::Matrix<bool, Eigen::Dynamic, Eigen::Dynamic> is_known =
+      Eigen::Matrix<bool, Eigen::Dynamic, Eigen::Dynamic>::Constant(rows, count, false);
+  std::unordered_map<std::string_view, int> index_of;
+  for (std::size_t v = 0; v < scm.variables.size(); ++v) index_of.emplace(scm.variables[v].name, static_cast<int>(v));
+  for (Eigen::Index r = 0; r < rows; ++r) {
+    for (const auto& [name, value] : known[static_cast<std::size_t>(r)]) {
+      const auto found = index_of.find(name);
+      if (found == index_of.end()) throw std::invalid_argument("complete_assignment: unknown variable '" + name + "'");
+      const int index = found->second;
+      given(r, index) = value;
+      is_known(r, index) = true;
+    }
   }
-  const std::vector<std::vector<Eigen::Index>> columns = parent_columns(scm);
-  Eigen::VectorXd values(static_cast<Eigen::Index>(scm.variables.size()));
-  for (const int v : topological_order(scm.variables, scm.edges)) {
+  const std::vector<std::vector<Eigen::Index>>& columns = plan.parents;
+  Eigen::MatrixXd values(rows, count);
+  for (const int v : plan.order) {
     const auto vi = static_cast<std::size_t>(v);
-    if (fixed[vi] != nullptr) {
-      values(v) = *fixed[vi];
+    if (is_known.col(v).all()) {
+      values.col(v) = given.col(v);
       continue;
     }
     const Mechanism& mechanism = mechanism_for(scm, scm.variables[vi]);
-    ParentBatch parents(1, static_cast<Eigen::Index>(columns[vi].size()));
-    for (std::size_t p = 0; p < columns[vi].size(); ++p) parents(0, static_cast<Eigen::Index>(p)) = values(columns[vi][p]);
-    values(v) = apply_mechanism(mechanism, parents, Eigen::VectorXd::Constant(1, noise_mean(mechanism.noise)))(0);
+    ParentBatch parents(rows, static_cast<Eigen::Index>(columns[vi].size()));
+    for (std::size_t p = 0; p < columns[vi].size(); ++p) parents.col(static_cast<Eigen::Index>(p)) = values.col(columns[vi][p]);
+    values.col(v) = apply_mechanism(mechanism, parents, Eigen::VectorXd::Constant(rows, noise_mean(mechanism.noise)));
+    for (Eigen::Index r = 0; r < rows; ++r)
+      if (is_known(r, v)) values(r, v) = given(r, v);
   }
   return values;
 }

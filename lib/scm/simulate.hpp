@@ -59,6 +59,18 @@ Eigen::VectorXd expected_outcome(const Scm& scm, const Table& context,
 /// values in variable order; std::invalid_argument for an unknown name, InputError when an
 /// unknown variable has no mechanism.
 Eigen::VectorXd complete_assignment(const Scm& scm, const std::map<std::string, double>& known);
+/// What batched evaluation of an SCM's mechanisms needs, computed once for repeated use: a
+/// topological order of the variables and each variable's parent columns (mechanism order).
+struct EvaluationPlan {
+  std::vector<int> order;
+  std::vector<std::vector<Eigen::Index>> parents;
+};
+EvaluationPlan evaluation_plan(const Scm& scm);
+
+/// complete_assignment for a batch: row r of the result (rows x variables) completes known[r],
+/// with each mechanism applied once to the whole batch. `plan` is evaluation_plan(scm).
+Eigen::MatrixXd complete_assignments(const Scm& scm, const EvaluationPlan& plan,
+                                     const std::vector<std::map<std::string, double>>& known);
 
 /// The answer of a counterfactual query.
 struct CounterfactualResult {

@@ -1,5 +1,6 @@
-/// Decision latency on the driving tier (issue 6 "Performance"): one decision = the policy's
-/// action + the full causal explanation (every observed variable intervened, the SCM
+/// Decision latency on the driving tier (issues 6, 10): one decision = the policy's action
+/// (behind the decision-time causal screen in the screened case: read_observation, the SCM
+/// completion and one batched SCM prediction of the candidates) + the full causal explanation (every observed variable intervened, the SCM
 /// propagated, observe() re-rendering the LiDAR, one batched policy call for the effects and
 /// one for the counterfactual, the sentence). Reports p50/p99 per decision and the breakdown (interventions,
 /// observe(), policy calls) as counters. Goal: p99 <= 1 ms on one core.
@@ -12,6 +13,7 @@
 #include <vector>
 
 #include "explain/attribution.hpp"
+#include "explain/causal_screen.hpp"
 #include "explain/explainer.hpp"
 #include "rl/env.hpp"
 #include "rl/policy.hpp"
@@ -35,15 +37,18 @@ std::vector<std::unique_ptr<rl::Env>> driving_states() {
   return states;
 }
 
-void BM_DecisionWithExplanation(benchmark::State& state) {
+/// `screened`: the action passes the causal screen and the explanation is of the screened policy.
+void decisions(benchmark::State& state, bool screened) {
   const std::vector<std::unique_ptr<rl::Env>> states = driving_states();
   const rl::EnvSpec& spec = states.front()->spec();
   Rng init(1);
   rl::ActorCritic policy(rl::PolicyDef{}, spec, init);  // 64x64 tanh MLP, CleanRL's default
   const rl::ObservationNormalizer normalizer(spec.observation_size(), false);
-  const explain::ExplainPolicy view = explain::actor_critic_policy(policy, normalizer, spec);
-  explain::CausalExplainer explainer(explain::ground_truth_scm(*states.front()), spec,
-                                     explain::default_explainer_options(spec));
+  const scm::Scm scm = explain::ground_truth_scm(*states.front());
+  const explain::CausalScreen screen(scm, spec, explain::ScreenOptions{});
+  const explain::ExplainPolicy raw = explain::actor_critic_policy(policy, normalizer, spec);
+  const explain::ExplainPolicy view = screened ? explain::screened_policy(raw, screen, *states.front()) : raw;
+  explain::CausalExplainer explainer(scm, spec, explain::default_explainer_options(spec));
   Rng rng(2);
   std::vector<double> latencies;
   std::size_t next = 0;
@@ -53,7 +58,12 @@ void BM_DecisionWithExplanation(benchmark::State& state) {
     const rl::Env& env = *states[next++ % states.size()];
     const auto start = std::chrono::steady_clock::now();
     const Eigen::VectorXd values = env.scm_values();
-    policy.act(normalizer.normalize(env.observe(values).transpose()), hidden, Eigen::MatrixXd::Zero(1, 1), nullptr, out);
+    const Eigen::VectorXd obs = env.observe(values);
+    policy.act(normalizer.normalize(obs.transpose()), hidden, Eigen::MatrixXd::Zero(1, 1), nullptr, out);
+    if (screened) {
+      const explain::ScreenDecision decision = screen.screen(env.read_observation(obs), out.actions.row(0).transpose(), rng);
+      benchmark::DoNotOptimize(decision.executed.data());
+    }
     const explain::Explanation e = explainer.explain(env, values, view, rng);
     latencies.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
     benchmark::DoNotOptimize(e.sentence.data());
@@ -70,7 +80,10 @@ void BM_DecisionWithExplanation(benchmark::State& state) {
   state.counters["policy_ms"] = timing.policy_seconds * per;
   state.counters["states"] = static_cast<double>(states.size());
 }
+void BM_DecisionWithExplanation(benchmark::State& state) { decisions(state, false); }
+void BM_ScreenedDecisionWithExplanation(benchmark::State& state) { decisions(state, true); }
 BENCHMARK(BM_DecisionWithExplanation)->Unit(benchmark::kMicrosecond)->MinTime(2.0);
+BENCHMARK(BM_ScreenedDecisionWithExplanation)->Unit(benchmark::kMicrosecond)->MinTime(2.0);
 
 }  // namespace
 
