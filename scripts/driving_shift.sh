@@ -20,7 +20,8 @@
 # Env: CPO_BUILD_DIR (default build), SHIFT_SEEDS (e.g. "1 2 3"), SHIFT_STEPS, SHIFT_EPISODES,
 #      SHIFT_JOBS (runs trained/evaluated at once, default 2; each uses one thread),
 #      SHIFT_METHODS (default "ppo cpo ppo_screen cpo_screen": method M trains configs/driving_M.json,
-#      M_screen evaluates M's runs behind the screen; ppo, the baseline, first).
+#      M=FILE trains FILE (ablations), M_screen evaluates M's runs behind the screen; ppo, the
+#      baseline, first).
 # Writes DIR/table.md, DIR/table.csv, DIR/table.json, DIR/goals.md, DIR/fog_attribution.md and
 # DIR/timing.tsv.
 # Rerunning with the same DIR resumes: finished trainings and evaluations are kept, a killed
@@ -54,15 +55,24 @@ else
 fi
 jobs_max="${SHIFT_JOBS:-2}"
 conditions=(train monsoon decoy)
-methods=(${SHIFT_METHODS:-ppo cpo ppo_screen cpo_screen})
+# An entry NAME=FILE names a method trained from FILE (ablations); a plain NAME trains
+# configs/driving_NAME.json.
+declare -A config_of=()
+methods=()
+for entry in ${SHIFT_METHODS:-ppo cpo ppo_screen cpo_screen}; do
+  name="${entry%%=*}"
+  methods+=("$name")
+  [[ "$entry" == *=* ]] && config_of["$name"]="${entry#*=}"
+done
 [[ "${methods[0]}" == ppo ]] || { echo "driving_shift: SHIFT_METHODS must start with ppo (the baseline)" >&2; exit 2; }
 # base METHOD: the method whose training METHOD uses (M for M_screen).
 base() { echo "${1%_screen}"; }
 trained=()
 for method in "${methods[@]}"; do
   b="$(base "$method")"
-  [[ -f "$root/configs/driving_$b.json" ]] \
-    || { echo "driving_shift: SHIFT_METHODS names $method but configs/driving_$b.json does not exist" >&2; exit 2; }
+  config_of["$b"]="${config_of[$b]:-${config_of[$method]:-$root/configs/driving_$b.json}}"
+  [[ -f "${config_of[$b]}" ]] \
+    || { echo "driving_shift: SHIFT_METHODS names $method but ${config_of[$b]} does not exist" >&2; exit 2; }
   [[ " ${trained[*]} " == *" $b "* ]] || trained+=("$b")
 done
 for tool in cpo-train cpo-eval cpo-compare; do
@@ -85,7 +95,7 @@ train() {
     "$bin/cpo-train" --resume "$run" --threads 1 --json --log-level warn >"$run.train.json.tmp" || return 1
   else
     rm -rf "$run"
-    "$bin/cpo-train" --config "$root/configs/driving_$method.json" --seed "$seed" \
+    "$bin/cpo-train" --config "${config_of[$method]}" --seed "$seed" \
       --set "/train/total_steps=$steps" --threads 1 --out "$run" --json --log-level warn >"$run.train.json.tmp" \
       || return 1
   fi

@@ -34,6 +34,19 @@ TEST(CfsDriving, ReferenceControllerScoresOne) {
   EXPECT_EQ(result["truth_matrix"]["outputs"], (json{"steer", "accel"}));
 }
 
+TEST(CfsDriving, OraclePerceptionIsTheReferenceOnWhatItCanObserve) {
+  // The reference controller on its inputs as estimated from the observation alone: it still
+  // drives (most episodes succeed) but differs from the true-state reference where the
+  // observation misleads (noise, undetected pedestrians), so 0.7 < CFS < 1.
+  const Result r = run("cpo-eval --env driving --policy reference_observed --episodes 10 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json result = json::parse(r.out);
+  EXPECT_GE(result["success_rate"].get<double>(), 0.8);
+  EXPECT_GT(result["cfs"].get<double>(), 0.7);
+  EXPECT_LT(result["cfs"].get<double>(), 1.0 - 1e-6);
+  EXPECT_EQ(result["policy"], "reference_observed");
+}
+
 TEST(CfsDriving, RandomPolicyScoresZero) {
   const Result r = run("cpo-cfs --env driving --policy random --episodes 1 --stride 20 --json");
   ASSERT_EQ(r.exit_code, 0) << r.out;
