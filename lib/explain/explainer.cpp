@@ -73,6 +73,19 @@ std::string format_percent(double probability) {
   return buffer;
 }
 
+/// The blocks one under the other (same column count).
+Eigen::MatrixXd stack_rows(const std::vector<Eigen::MatrixXd>& blocks) {
+  Eigen::Index total = 0;
+  for (const Eigen::MatrixXd& block : blocks) total += block.rows();
+  Eigen::MatrixXd rows(total, blocks.empty() ? 0 : blocks.front().cols());
+  Eigen::Index next = 0;
+  for (const Eigen::MatrixXd& block : blocks) {
+    rows.middleRows(next, block.rows()) = block;
+    next += block.rows();
+  }
+  return rows;
+}
+
 /// A signed number for a sentence: "+0.14", "-0.31".
 std::string signed_number(double value) {
   char buffer[32];
@@ -451,21 +464,12 @@ std::optional<Counterfactual> CausalExplainer::decision_flip(const rl::Env& env,
   }
   const auto start = Clock::now();
   std::vector<Eigen::MatrixXd> blocks;
-  Eigen::Index total = 0;
-  for (const double candidate : candidates) {
-    blocks.push_back(intervene(values, observed, candidate, rng));
-    total += blocks.back().rows();
-  }
-  Eigen::MatrixXd rows(total, values.size());
-  Eigen::Index next = 0;
-  for (const Eigen::MatrixXd& block : blocks) {
-    rows.middleRows(next, block.rows()) = block;
-    next += block.rows();
-  }
+  for (const double candidate : candidates) blocks.push_back(intervene(values, observed, candidate, rng));
+  const Eigen::MatrixXd rows = stack_rows(blocks);
   timing_.interventions_seconds += seconds_since(start);
   const Eigen::MatrixXd outputs = policy_outputs(env, rows, policy);
   const std::string factual = decision_name(policy, column, baseline);
-  next = 0;
+  Eigen::Index next = 0;
   for (std::size_t c = 0; c < candidates.size(); ++c) {
     const Eigen::Index n = blocks[c].rows();
     const Eigen::VectorXd mean = outputs.middleRows(next, n).colwise().mean().transpose();
@@ -540,25 +544,19 @@ Eigen::MatrixXd CausalExplainer::measure(const rl::Env& env, const Eigen::Vector
     throw std::invalid_argument("CausalExplainer: the state has " + std::to_string(values.size()) +
                                 " SCM values, the SCM " + std::to_string(scm_.variables.size()) + " variables");
   auto start = Clock::now();
-  std::vector<Eigen::MatrixXd> blocks;
-  Eigen::Index total = 1;
+  // Row 0 is the state itself, then one block per observed variable.
+  std::vector<Eigen::MatrixXd> blocks = {values.transpose()};
   for (std::size_t o = 0; o < observed_.size(); ++o) {
     const scm::Variable& variable = scm_.variables[static_cast<std::size_t>(observed_[o])];
     blocks.push_back(intervene(values, static_cast<int>(o), stepped_value(variable, values(observed_[o]), steps_[o]), rng));
-    total += blocks.back().rows();
   }
-  Eigen::MatrixXd rows(total, values.size());
-  rows.row(0) = values.transpose();
-  Eigen::Index next = 1;
-  for (const Eigen::MatrixXd& block : blocks) {
-    rows.middleRows(next, block.rows()) = block;
-    next += block.rows();
-  }
+  const Eigen::MatrixXd rows = stack_rows(blocks);
+  blocks.erase(blocks.begin());
   timing_.interventions_seconds += seconds_since(start);
 
   const Eigen::MatrixXd outputs = policy_outputs(env, rows, policy);
   Eigen::MatrixXd effect(static_cast<Eigen::Index>(observed_.size()), outputs.cols());
-  next = 1;
+  Eigen::Index next = 1;
   for (std::size_t o = 0; o < blocks.size(); ++o) {
     const Eigen::Index n = blocks[o].rows();
     effect.row(static_cast<Eigen::Index>(o)) =
