@@ -85,7 +85,7 @@ TEST(CfsCpoTrain, LambdaZeroIsThePpoRun) {
   EXPECT_EQ(final_metrics(a.out), final_metrics(b.out));
   EXPECT_FALSE(final_metrics(b.out).contains("causal/phi_sd"));
   EXPECT_EQ(run("cpo-train --config " + kCpoConfig + " --set /cpo/lambda=-1").exit_code, 2);
-  EXPECT_EQ(run("cpo-train --config " + kCpoConfig + " --set /cpo/scm=oracle --set /train/total_steps=1024").exit_code, 2);
+  EXPECT_EQ(run("cpo-train --config " + kCpoConfig + " --set /cpo/scm=oracle --set /train/total_steps=1024 --set /ppo/num_steps=128").exit_code, 2);
   fs::remove_all(ppo.parent_path());
 }
 

@@ -112,7 +112,7 @@ TEST(CfsDriving, ScoresATrainedRun) {
       std::filesystem::temp_directory_path() / ("cpo_e2e_cfs_" + std::to_string(::getpid())) / "ppo";
   std::filesystem::remove_all(run_dir);
   ASSERT_EQ(run("cpo-train --config " + std::string(CPO_SOURCE_DIR) +
-                "/configs/driving_ppo.json --set /train/total_steps=2048 --log-level warn --out " + run_dir.string())
+                "/configs/driving_ppo.json --set /train/total_steps=2048 --set /ppo/num_steps=256 --log-level warn --out " + run_dir.string())
                 .exit_code,
             0);
   const Result r = run("cpo-cfs --run " + run_dir.string() + " --episodes 1 --stride 10 --json");

@@ -23,7 +23,7 @@ fs::path scratch(const std::string& name) {
 }
 
 std::string shift_command(const fs::path& out) {
-  return "CPO_BUILD_DIR=" + fs::path(CPO_BIN_DIR).parent_path().string() + " SHIFT_SEEDS='1 2' SHIFT_STEPS=4096 " +
+  return "CPO_BUILD_DIR=" + fs::path(CPO_BIN_DIR).parent_path().string() + " SHIFT_SEEDS='1 2' SHIFT_STEPS=8192 " +
          std::string(CPO_SOURCE_DIR) + "/scripts/driving_shift.sh --quick --json --out " + out.string();
 }
 
