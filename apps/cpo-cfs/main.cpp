@@ -50,13 +50,13 @@ int main(int argc, char** argv) {
   app.add_option("--condition", condition, "env condition to evaluate in (default: the run's or the env's)");
   app.add_option("--matrix", matrix_path, "attribution matrix of a policy (JSON, docs/cfs.md; with --truth)");
   app.add_option("--truth", truth_path, "ground-truth attribution matrix (with --matrix)");
-  app.add_option("--episodes", options.episodes, "episodes to play")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--episodes", options.episodes, "episodes to play")->check(cpo::integer_at_least(1))->capture_default_str();
   app.add_option("--stride", options.state_stride, "explain every n-th state of an episode")
-      ->check(CLI::PositiveNumber)->capture_default_str();
+      ->check(cpo::integer_at_least(1))->capture_default_str();
   app.add_option("--samples", options.explainer.noise_samples, "K noise draws per intervention (threshold noise)")
-      ->check(CLI::PositiveNumber)->capture_default_str();
+      ->check(cpo::integer_at_least(1))->capture_default_str();
   app.add_option("--step", options.explainer.step_fraction, "intervention step as a fraction of each variable's scale")
-      ->check(CLI::PositiveNumber)->capture_default_str();
+      ->check(cpo::number_above(0))->capture_default_str();
 
   return cpo::run_app(argc, argv, app, [&] {
     const int modes = (!run_path.empty() ? 1 : 0) + (!env_name.empty() ? 1 : 0) + (!matrix_path.empty() ? 1 : 0);

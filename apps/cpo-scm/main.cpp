@@ -104,7 +104,7 @@ int main(int argc, char** argv) {
 
   std::string scm_path;
   auto add_scm = [&](CLI::App* sub, const std::string& names = "--scm") {
-    sub->add_option(names, scm_path, "SCM spec (JSON, DESIGN.md §3; docs/scm-format.md)")->required()->check(CLI::ExistingFile);
+    sub->add_option(names, scm_path, "SCM spec (JSON, DESIGN.md §3; docs/scm-format.md)")->required();
   };
 
   CLI::App* validate = app.add_subcommand("validate", "Check a spec and summarize it");
@@ -117,7 +117,7 @@ int main(int argc, char** argv) {
   add_scm(sample_cmd);
   long long rows = 1000;
   std::string out_path;
-  sample_cmd->add_option("--n", rows, "number of rows to draw")->check(CLI::PositiveNumber);
+  sample_cmd->add_option("--n", rows, "number of rows to draw")->check(cpo::integer_at_least(1));
   sample_cmd->add_option("--out", out_path, "CSV file to write (columns in variable order)")->required();
 
   CLI::App* do_cmd = app.add_subcommand("do", "E[outcome | do(X = x)]: by simulation, or from data by back-door adjustment");
@@ -127,10 +127,9 @@ int main(int argc, char** argv) {
   long long do_samples = 100000;
   do_cmd->add_option("--set", set_items, "hard interventions X=x[,Y=y] (repeatable)");
   do_cmd->add_option("--shift", shift_items, "shift interventions X=δ: X := f(pa) + δ (simulation only)");
-  do_cmd->add_option("--data", data_path, "estimate from this CSV table by back-door adjustment instead of simulating")
-      ->check(CLI::ExistingFile);
+  do_cmd->add_option("--data", data_path, "estimate from this CSV table by back-door adjustment instead of simulating");
   do_cmd->add_option("--outcome", outcome, "outcome variable")->required();
-  do_cmd->add_option("--samples", do_samples, "simulated rows (simulation only)")->check(CLI::PositiveNumber);
+  do_cmd->add_option("--samples", do_samples, "simulated rows (simulation only)")->check(cpo::integer_at_least(1));
 
   CLI::App* cf_cmd = app.add_subcommand("counterfactual", "E[outcome had X been x | evidence] by abduction-action-prediction");
   add_scm(cf_cmd);
@@ -140,7 +139,7 @@ int main(int argc, char** argv) {
   cf_cmd->add_option("--set", set_items, "counterfactual interventions T=t[,..]")->required();
   cf_cmd->add_option("--outcome", outcome, "outcome variable")->required();
   cf_cmd->add_option("--samples", cf_samples, "noise draws for the variables the evidence leaves free")
-      ->check(CLI::PositiveNumber);
+      ->check(cpo::integer_at_least(1));
 
   CLI::App* adjust_cmd = app.add_subcommand("adjust", "A minimal back-door adjustment set for treatment -> outcome");
   add_scm(adjust_cmd);
@@ -158,10 +157,10 @@ int main(int argc, char** argv) {
   CLI::App* fit_cmd = app.add_subcommand("fit", "Fit the mechanisms of a graph from a CSV table");
   add_scm(fit_cmd, "--scm,--graph");
   FitOptions fit_options;
-  fit_cmd->add_option("--data", data_path, "CSV table, columns named after variables")->required()->check(CLI::ExistingFile);
+  fit_cmd->add_option("--data", data_path, "CSV table, columns named after variables")->required();
   fit_cmd->add_option("--out", out_path, "fitted spec to write")->required();
-  fit_cmd->add_option("--epochs", fit_options.mlp_epochs, "passes over the data per mlp mechanism")->check(CLI::PositiveNumber);
-  fit_cmd->add_option("--lr", fit_options.mlp_learning_rate, "Adam learning rate for mlp mechanisms")->check(CLI::PositiveNumber);
+  fit_cmd->add_option("--epochs", fit_options.mlp_epochs, "passes over the data per mlp mechanism")->check(cpo::integer_at_least(1));
+  fit_cmd->add_option("--lr", fit_options.mlp_learning_rate, "Adam learning rate for mlp mechanisms")->check(cpo::number_above(0));
 
   CLI::App* perturb_cmd = app.add_subcommand("perturb", "Misspecify an SCM on purpose (for sensitivity studies)");
   add_scm(perturb_cmd);

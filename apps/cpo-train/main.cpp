@@ -93,7 +93,7 @@ int main(int argc, char** argv) {
   app.add_option("--stop-after", stop_after,
                  "stop after this many env steps in total, with a checkpoint (continue later with --resume)")
       ->type_name("STEPS")
-      ->check(CLI::NonNegativeNumber);
+      ->check(cpo::integer_at_least(0));
   bool tune = false, tune_only = false;
   int tune_budget = 0;
   auto* tune_flag = app.add_flag(

@@ -1,5 +1,7 @@
 #include "core/app.hpp"
 
+#include <charconv>
+#include <cmath>
 #include <filesystem>
 #include <iostream>
 
@@ -36,7 +38,7 @@ void add_common_options(CLI::App& app, CommonOptions& options, const ConfigSchem
   app.add_option("--seed", options.seed,
                  "base random seed; every env, worker and evaluation stream is derived from it")
       ->type_name("N")
-      ->check(CLI::NonNegativeNumber);
+      ->check(integer_at_least(0));
   app.add_option("--threads", options.threads, "worker threads")
       ->type_name("N")
       ->check(CLI::Range(1, 4096))
@@ -81,6 +83,35 @@ json load_app_config(const CommonOptions& options, const ConfigSchema& schema, s
     overrides.push_back(std::string(seed_pointer) + "=" + std::to_string(*options.seed));
   }
   return load_config(options.config_path, schema, overrides);
+}
+
+CLI::Validator integer_at_least(std::int64_t min) {
+  const std::string expected = "expected an integer ≥ " + std::to_string(min);
+  return CLI::Validator(
+      [min, expected](std::string& text) -> std::string {
+        std::int64_t value = 0;
+        const auto [end, error] = std::from_chars(text.data(), text.data() + text.size(), value);
+        if (text.empty() || error != std::errc() || end != text.data() + text.size() || value < min) {
+          return expected + ", got " + text;
+        }
+        return "";
+      },
+      "INT ≥ " + std::to_string(min));
+}
+
+CLI::Validator number_above(double bound) {
+  const std::string expected = "expected a finite number > " + format_number(bound);
+  return CLI::Validator(
+      [bound, expected](std::string& text) -> std::string {
+        double value = 0.0;
+        const auto [end, error] = std::from_chars(text.data(), text.data() + text.size(), value);
+        if (text.empty() || error != std::errc() || end != text.data() + text.size() || !std::isfinite(value) ||
+            !(value > bound)) {
+          return expected + ", got " + text;
+        }
+        return "";
+      },
+      "NUMBER > " + format_number(bound));
 }
 
 void print_json(const json& result) {

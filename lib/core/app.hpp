@@ -53,6 +53,12 @@ int run_app(int argc, const char* const* argv, CLI::App& app, const std::functio
 /// schema declares `seed_pointer`, acts as a last `--set <seed_pointer>=N`.
 json load_app_config(const CommonOptions& options, const ConfigSchema& schema, std::string_view seed_pointer = "/seed");
 
+/// A CLI11 check for an integer option: "expected an integer ≥ `min`, got 0" (CLI11's own
+/// PositiveNumber prints the whole range of a double instead).
+CLI::Validator integer_at_least(std::int64_t min);
+/// A CLI11 check for a number option: "expected a finite number > `bound`, got 0".
+CLI::Validator number_above(double bound);
+
 /// Prints `result` as one pretty JSON document (and a newline) on stdout, flushed.
 void print_json(const json& result);
 

@@ -217,6 +217,12 @@ ConfigKey& ConfigKey::required() {
   return *this;
 }
 
+ConfigKey& ConfigKey::validated_by(
+    std::function<void(const json& value, const std::string& file, const std::string& location)> check) {
+  validator = std::move(check);
+  return *this;
+}
+
 std::string ConfigKey::expected() const {
   switch (type) {
     case ConfigType::number: return "a number" + range_phrase(*this);
@@ -262,7 +268,11 @@ json check_config_value(const ConfigKey& key, const json& value, const std::stri
     if (!value.is_object()) throw_expected(file, location, expected, value);
     return value;
   }
-  if (!is_array(key.type)) return check_scalar(key, key.type, value, file, location, expected);
+  if (!is_array(key.type)) {
+    json checked = check_scalar(key, key.type, value, file, location, expected);
+    if (key.validator) key.validator(checked, file, location);
+    return checked;
+  }
   if (!value.is_array() || value.size() < key.min_items || value.size() > key.max_items) {
     throw_expected(file, location, expected, value);
   }
@@ -270,6 +280,7 @@ json check_config_value(const ConfigKey& key, const json& value, const std::stri
   for (std::size_t i = 0; i < value.size(); ++i) {
     checked.push_back(check_scalar(key, element_type(key.type), value[i], file, json_pointer_join(location, i), expected));
   }
+  if (key.validator) key.validator(checked, file, location);
   return checked;
 }
 
@@ -447,6 +458,7 @@ std::pair<std::string, json> parse_override(std::string_view argument, const Con
   }
   const std::string pointer(argument.substr(0, equals));
   const std::string text(argument.substr(equals + 1));
+  check_json_pointer(pointer, source);
   const ConfigKey* key = schema.find(pointer);
   if (key == nullptr && schema.enclosing_object(pointer) == nullptr) {
     // Name the first component that leads nowhere, with the keys allowed at its level.
@@ -474,8 +486,8 @@ std::pair<std::string, json> parse_override(std::string_view argument, const Con
     value = text;
   } else {
     try {
-      value = json::parse(text);
-    } catch (const json::parse_error&) {
+      value = parse_json(text, source, pointer);
+    } catch (const JsonSyntaxError&) {
       value = text;  // a bare word, e.g. --set /env/name=cartpole
     }
   }

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <deque>
 #include <filesystem>
+#include <functional>
 #include <limits>
 #include <optional>
 #include <string>
@@ -54,6 +55,9 @@ struct ConfigKey {
   std::vector<std::string> choices;  ///< for ConfigType::choice
   std::size_t min_items = 0;         ///< for arrays
   std::size_t max_items = unlimited;
+  /// A check beyond type and range (e.g. "a registered env name"), run wherever the value is
+  /// validated, so a --set value is refused naming the flag. Throws InputError(file, location, ...).
+  std::function<void(const json& value, const std::string& file, const std::string& location)> validator;
 
   bool is_required() const { return default_value.is_null(); }
 
@@ -71,6 +75,9 @@ struct ConfigKey {
   ConfigKey& length(std::size_t min_length, std::size_t max_length = unlimited);
   /// No default: the user must give the value.
   ConfigKey& required();
+  /// Adds a validator (see `validator`).
+  ConfigKey& validated_by(
+      std::function<void(const json& value, const std::string& file, const std::string& location)> check);
 
   /// What a valid value looks like, e.g. "a number in (0, 1]", "one of \"clear\", \"fog\"".
   std::string expected() const;
@@ -139,7 +146,9 @@ json check_config_value(const ConfigKey& key, const json& value, const std::stri
 /// Parses one `--set` argument "/json/pointer=VALUE" into (pointer, value). VALUE is JSON
 /// (number, true/false, null, array, object, "quoted string"); anything else is a bare string.
 /// For string and choice keys VALUE is always taken as text unless it is a quoted JSON string.
-/// Throws InputError("--set <arg>", ...) when the pointer is not declared in `schema`.
+/// Throws InputError("--set <arg>", ...) when the pointer is not declared in `schema`, is not a
+/// valid RFC 6901 pointer (a "~" not followed by 0 or 1), or VALUE is refused (out of range, a
+/// number beyond double range, nesting too deep, a duplicate key).
 std::pair<std::string, json> parse_override(std::string_view argument, const ConfigSchema& schema);
 
 /// Reads the config file at `path` (an empty path means "no file": defaults only), applies

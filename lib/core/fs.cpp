@@ -6,8 +6,6 @@
 
 #include <cerrno>
 #include <cstring>
-#include <fstream>
-#include <sstream>
 #include <stdexcept>
 #include <utility>
 
@@ -92,12 +90,72 @@ void AppendOnlyFile::append_line(std::string_view line) {
   }
 }
 
-std::string read_file(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path.string(), "", "a readable file (it does not exist or cannot be opened)");
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  return buffer.str();
+namespace {
+std::string byte_count(std::size_t bytes) {
+  if (bytes % (std::size_t{1} << 20) == 0) return std::to_string(bytes >> 20) + " MiB";
+  return std::to_string(bytes) + " bytes";
+}
+
+[[noreturn]] void throw_too_large(const std::filesystem::path& path, std::size_t max_bytes, const std::string& found) {
+  throw InputError(path.string(), "", "a file of at most " + byte_count(max_bytes) + " (" + found + ")");
+}
+
+class Descriptor {
+ public:
+  explicit Descriptor(int fd) : fd_(fd) {}
+  Descriptor(const Descriptor&) = delete;
+  Descriptor& operator=(const Descriptor&) = delete;
+  ~Descriptor() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  int get() const { return fd_; }
+
+ private:
+  int fd_;
+};
+}  // namespace
+
+std::string read_file(const std::filesystem::path& path, std::size_t max_bytes) {
+  const Descriptor fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
+  if (fd.get() < 0) {
+    throw InputError(path.string(), "", std::string("a readable file (") + std::strerror(errno) + ")");
+  }
+  struct stat info {};
+  if (::fstat(fd.get(), &info) != 0) fail("cannot stat", path);
+  if (S_ISDIR(info.st_mode)) throw InputError(path.string(), "", "a file, but it is a directory");
+  if (S_ISREG(info.st_mode) && static_cast<std::uintmax_t>(info.st_size) > max_bytes) {
+    throw_too_large(path, max_bytes, "it has " + std::to_string(info.st_size) + " bytes");
+  }
+  std::string bytes;
+  if (S_ISREG(info.st_mode)) bytes.reserve(static_cast<std::size_t>(info.st_size));
+  char buffer[1 << 16];
+  while (true) {
+    const ssize_t got = ::read(fd.get(), buffer, sizeof buffer);
+    if (got < 0) {
+      if (errno == EINTR) continue;
+      if (errno == EISDIR) throw InputError(path.string(), "", "a file, but it is a directory");
+      throw InputError(path.string(), "", std::string("a readable file (") + std::strerror(errno) + ")");
+    }
+    if (got == 0) break;
+    if (bytes.size() + static_cast<std::size_t>(got) > max_bytes) {
+      throw_too_large(path, max_bytes, "it holds more, or does not end");
+    }
+    bytes.append(buffer, static_cast<std::size_t>(got));
+  }
+  return bytes;
+}
+
+std::size_t remove_orphaned_temp_files(const std::filesystem::path& dir) {
+  std::size_t removed = 0;
+  std::error_code error;
+  for (const auto& entry : std::filesystem::directory_iterator(dir, error)) {
+    const std::string name = entry.path().filename().string();
+    // write_file_atomic's mkstemp suffix: ".tmp." and six characters.
+    const std::size_t at = name.rfind(".tmp.");
+    if (at == std::string::npos || at == 0 || name.size() != at + 5 + 6 || !entry.is_regular_file(error)) continue;
+    if (std::filesystem::remove(entry.path(), error)) ++removed;
+  }
+  return removed;
 }
 
 }  // namespace cpo

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <unordered_set>
 
 #include "core/fs.hpp"
 
@@ -42,15 +43,115 @@ std::size_t edit_distance(std::string_view a, std::string_view b) {
 
 }  // namespace
 
-json parse_json(std::string_view text, const std::string& file) {
+namespace {
+
+// Follows the parser's events to know the JSON pointer of the value being read, so a refusal
+// (depth, duplicate key, number overflow) names its place.
+class PointerTracker {
+ public:
+  PointerTracker(const std::string& file, std::string_view base) : file_(file), base_(base) {}
+
+  bool on_event(int /*depth*/, json::parse_event_t event, json& parsed) {
+    switch (event) {
+      case json::parse_event_t::object_start:
+      case json::parse_event_t::array_start:
+        start_element();
+        if (levels_.size() >= kMaxJsonDepth) {
+          throw InputError(file_, pointer(false),
+                           "arrays and objects nested at most " + std::to_string(kMaxJsonDepth) + " deep");
+        }
+        levels_.push_back(Level{event == json::parse_event_t::object_start, 0, {}, {}});
+        break;
+      case json::parse_event_t::key: {
+        Level& level = levels_.back();
+        level.key = parsed.get<std::string>();
+        if (!level.keys.insert(level.key).second) {
+          throw InputError(file_, pointer(false), "each key once per object (\"" + level.key + "\" is repeated)");
+        }
+        break;
+      }
+      case json::parse_event_t::object_end:
+      case json::parse_event_t::array_end:
+        levels_.pop_back();
+        break;
+      case json::parse_event_t::value:
+        start_element();
+        break;
+    }
+    return true;
+  }
+
+  /// The pointer of the value being read; `pending` when the innermost array's next element has
+  /// not been counted yet (a scalar the lexer failed on).
+  std::string pointer(bool pending) const {
+    std::string text(base_);
+    for (std::size_t i = 0; i < levels_.size(); ++i) {
+      const Level& level = levels_[i];
+      if (level.object) {
+        text = json_pointer_join(text, level.key);
+      } else {
+        const bool innermost = i + 1 == levels_.size();
+        const std::size_t index = innermost && pending ? level.elements : level.elements - (level.elements > 0 ? 1 : 0);
+        text = json_pointer_join(text, index);
+      }
+    }
+    return text.empty() ? "(document root)" : text;
+  }
+
+ private:
+  struct Level {
+    bool object;
+    std::size_t elements;  // array elements started so far
+    std::string key;       // the object's current key
+    std::unordered_set<std::string> keys;
+  };
+
+  void start_element() {
+    if (!levels_.empty() && !levels_.back().object) ++levels_.back().elements;
+  }
+
+  const std::string& file_;
+  std::string_view base_;
+  std::vector<Level> levels_;
+};
+
+}  // namespace
+
+json parse_json(std::string_view text, const std::string& file, std::string_view base_pointer) {
+  PointerTracker tracker(file, base_pointer);
   try {
-    return json::parse(text.begin(), text.end());
+    return json::parse(
+        text.begin(), text.end(),
+        [&tracker](int depth, json::parse_event_t event, json& parsed) { return tracker.on_event(depth, event, parsed); });
   } catch (const json::parse_error& error) {
-    throw parse_error_to_input_error(error, text, file);
+    const InputError input_error = parse_error_to_input_error(error, text, file);
+    throw JsonSyntaxError(input_error.file(), input_error.location(), input_error.expected());
+  } catch (const json::out_of_range& error) {
+    // 406: a number literal beyond the range of a double (the lexer has no value to report).
+    throw InputError(file, tracker.pointer(true),
+                     "a number within the range of a double (magnitude below 1.8e308), got an overflowing literal");
   }
 }
 
-json read_json_file(const std::filesystem::path& path) { return parse_json(read_file(path), path.string()); }
+json read_json_file(const std::filesystem::path& path) {
+  return parse_json(read_file(path, kMaxJsonDocumentBytes), path.string());
+}
+
+void check_json_pointer(std::string_view pointer, const std::string& file) {
+  if (!pointer.empty() && pointer.front() != '/') {
+    throw InputError(file, std::string(pointer), "a JSON pointer starting with \"/\" (RFC 6901)");
+  }
+  for (std::size_t i = 0; i < pointer.size(); ++i) {
+    if (pointer[i] != '~') continue;
+    if (i + 1 < pointer.size() && (pointer[i + 1] == '0' || pointer[i + 1] == '1')) {
+      ++i;
+      continue;
+    }
+    throw InputError(file, std::string(pointer),
+                     "a JSON pointer (RFC 6901) where \"~\" is followed by 0 or 1 (write ~0 for \"~\", ~1 for \"/\"), "
+                     "got \"~" + std::string(pointer.substr(i + 1, 1)) + "\" at character " + std::to_string(i + 1));
+  }
+}
 
 void write_json_atomic(const std::filesystem::path& path, const json& value) {
   write_file_atomic(path, value.dump(2) + "\n");
@@ -92,27 +193,40 @@ std::string describe_json(const json& value) {
   return text;
 }
 
+namespace {
+std::string unknown_key_expected(const std::string& key, const std::vector<std::string>& allowed,
+                                 std::string_view what_is_allowed) {
+  std::string list;
+  const std::string* closest = nullptr;
+  std::size_t closest_distance = 3;  // more than two edits away is not a typo
+  for (const auto& name : allowed) {
+    list += (list.empty() ? "" : ", ") + name;
+    const std::size_t distance = edit_distance(key, name);
+    if (distance < closest_distance) {
+      closest_distance = distance;
+      closest = &name;
+    }
+  }
+  std::string expected = std::string(what_is_allowed) + " (" + (list.empty() ? "none" : list) + "), got unknown key \"" +
+                         key + "\"";
+  if (closest != nullptr) expected += " (did you mean \"" + *closest + "\"?)";
+  return expected;
+}
+}  // namespace
+
+UnknownKeyError::UnknownKeyError(std::string file, std::string location, std::string key,
+                                 std::vector<std::string> allowed, std::string_view what_is_allowed)
+    : InputError(std::move(file), std::move(location), unknown_key_expected(key, allowed, what_is_allowed)),
+      key_(std::move(key)),
+      allowed_(std::move(allowed)) {}
+
 void reject_unknown_keys(const json& object, std::string_view pointer, const std::vector<std::string>& allowed,
                          const std::string& file) {
   if (!object.is_object()) return;
   for (const auto& [key, value] : object.items()) {
     if (std::find(allowed.begin(), allowed.end(), key) != allowed.end()) continue;
-    std::string list;
-    const std::string* closest = nullptr;
-    std::size_t closest_distance = 3;  // more than two edits away is not a typo
-    for (const auto& name : allowed) {
-      list += (list.empty() ? "" : ", ") + name;
-      const std::size_t distance = edit_distance(key, name);
-      if (distance < closest_distance) {
-        closest_distance = distance;
-        closest = &name;
-      }
-    }
     const std::string level = pointer.empty() ? "the top level" : std::string(pointer);
-    std::string expected = "a key allowed at " + level + " (" + (list.empty() ? "none" : list) + "), got unknown key \"" +
-                           key + "\"";
-    if (closest != nullptr) expected += " (did you mean \"" + *closest + "\"?)";
-    throw InputError(file, json_pointer_join(pointer, key), expected);
+    throw UnknownKeyError(file, json_pointer_join(pointer, key), key, allowed, "a key allowed at " + level);
   }
 }
 

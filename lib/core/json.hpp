@@ -2,6 +2,10 @@
 /// JSON helpers shared by every reader of user files (configs, SCM specs, run directories):
 /// parse errors carry line/column, typed reads carry the JSON pointer, so every message names
 /// the file, the place and what was expected.
+///
+/// Every JSON document cpo reads goes through parse_json, which also refuses what a JSON parser
+/// would accept but cpo must not: nesting deeper than kMaxJsonDepth, a key repeated in one object
+/// (JSON parsers keep the last silently), and numbers outside the range of a double (1e400).
 #include <cstdint>
 #include <filesystem>
 #include <initializer_list>
@@ -19,11 +23,30 @@ namespace cpo {
 
 using json = nlohmann::json;
 
-/// Parses JSON text. A syntax error throws InputError(file, "line L, column C", "valid JSON ...").
-json parse_json(std::string_view text, const std::string& file);
+/// The deepest nesting of arrays and objects a JSON document may have (cpo's formats need < 10).
+inline constexpr std::size_t kMaxJsonDepth = 128;
+/// The largest JSON document read_json_file accepts (configs, SCM specs, eval documents): 64 MiB.
+inline constexpr std::size_t kMaxJsonDocumentBytes = std::size_t{64} << 20;
 
-/// Reads and parses a JSON file (InputError when it is missing or not JSON).
+/// Text that is not JSON at all (as opposed to a JSON document cpo refuses for its contents).
+class JsonSyntaxError : public InputError {
+ public:
+  using InputError::InputError;
+};
+
+/// Parses JSON text. A syntax error throws JsonSyntaxError(file, "line L, column C", "valid JSON
+/// ..."); nesting deeper than kMaxJsonDepth, a duplicate key or a number out of double range
+/// throws InputError(file, <JSON pointer>, ...). `base_pointer` prefixes the pointers (for a
+/// value that sits at that place of a larger document, e.g. a --set value).
+json parse_json(std::string_view text, const std::string& file, std::string_view base_pointer = "");
+
+/// Reads (at most kMaxJsonDocumentBytes, a file and not a directory) and parses a JSON file with
+/// parse_json. InputError naming the file for any of those failures.
 json read_json_file(const std::filesystem::path& path);
+
+/// Throws InputError(file, pointer, ...) unless `pointer` is a valid RFC 6901 JSON pointer
+/// ("" or "/"-separated components where "~" is only ever followed by "0" or "1").
+void check_json_pointer(std::string_view pointer, const std::string& file);
 
 /// Writes `value` pretty-printed (2-space indent, trailing newline) through write_file_atomic.
 void write_json_atomic(const std::filesystem::path& path, const json& value);
@@ -40,7 +63,21 @@ std::string format_number(double value);
 /// `an object {...}`, long values truncated.
 std::string describe_json(const json& value);
 
-/// Throws InputError(file, pointer/key, ...) when `object` has a key not in `allowed`;
+/// The error of reject_unknown_keys. It keeps the key and the allowed names, so a caller that
+/// knows what the object is can say so (make_env: "an option of env 'pendulum' (g)").
+class UnknownKeyError : public InputError {
+ public:
+  UnknownKeyError(std::string file, std::string location, std::string key, std::vector<std::string> allowed,
+                  std::string_view what_is_allowed);
+  const std::string& key() const noexcept { return key_; }
+  const std::vector<std::string>& allowed() const noexcept { return allowed_; }
+
+ private:
+  std::string key_;
+  std::vector<std::string> allowed_;
+};
+
+/// Throws UnknownKeyError(file, pointer/key, ...) when `object` has a key not in `allowed`;
 /// the message lists the allowed keys (and the closest one, when it looks like a typo).
 void reject_unknown_keys(const json& object, std::string_view pointer,
                          const std::vector<std::string>& allowed, const std::string& file);

@@ -203,9 +203,13 @@ std::vector<json> read_json_lines(const std::filesystem::path& path) {
   for (std::size_t index = 0; index < lines.size(); ++index) {
     if (lines[index].find_first_not_of(" \t\r") == std::string_view::npos) continue;
     try {
-      records.push_back(json::parse(lines[index]));
-    } catch (const json::parse_error& error) {
-      throw InputError(path.string(), line_location(index), std::string("one JSON document per line (") + error.what() + ")");
+      records.push_back(parse_json(lines[index], path.string()));
+    } catch (const InputError& error) {
+      // The document is one line: its "line 1, column C" is column C of this line.
+      const std::string& place = error.location();
+      const std::string within = place.rfind("line 1, ", 0) == 0 ? place.substr(8) : place;
+      throw InputError(path.string(), line_location(index) + ", " + within,
+                       "one JSON document per line: " + error.expected());
     }
   }
   return records;

@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "core/error.hpp"
+#include "core/json.hpp"
 
 namespace cpo::rl {
 
@@ -40,22 +41,23 @@ bool register_env(const std::string& name, EnvFactory factory, std::string descr
   return inserted;
 }
 
+void require_registered_env(const std::string& name, const std::string& file, const std::string& pointer) {
+  std::lock_guard lock(registry_mutex());
+  if (registry().contains(name)) return;
+  std::string known;
+  for (const auto& [known_name, entry] : registry()) known += (known.empty() ? "" : ", ") + known_name;
+  throw InputError(file, pointer,
+                   "a registered env name (got '" + name + "'; one of: " + (known.empty() ? "none registered" : known) +
+                       ")");
+}
+
 std::unique_ptr<Env> make_env(const std::string& name, const nlohmann::json& options,
                               const std::string& file, const std::string& pointer) {
+  require_registered_env(name, file, pointer);
   EnvFactory factory;
   {
     std::lock_guard lock(registry_mutex());
-    const auto found = registry().find(name);
-    if (found == registry().end()) {
-      std::string known;
-      for (const auto& [known_name, entry] : registry()) {
-        known += (known.empty() ? "" : ", ") + known_name;
-      }
-      throw InputError(file, pointer,
-                       "a registered env name (got '" + name + "'; one of: " +
-                           (known.empty() ? "none registered" : known) + ")");
-    }
-    factory = found->second.factory;
+    factory = registry().at(name).factory;
   }
   const std::string options_pointer = pointer.substr(0, pointer.rfind('/')) + "/options";
   if (!options.is_null() && !options.is_object()) {
@@ -63,6 +65,10 @@ std::unique_ptr<Env> make_env(const std::string& name, const nlohmann::json& opt
   }
   try {
     return factory(options.is_null() ? nlohmann::json::object() : options);
+  } catch (const UnknownKeyError& error) {
+    // The factory validates its options object as a document of its own ("the top level").
+    throw UnknownKeyError(file, options_pointer + error.location(), error.key(), error.allowed(),
+                          "an option of env '" + name + "'");
   } catch (const InputError& error) {
     throw InputError(file, options_pointer + error.location(), error.expected());
   }

@@ -100,6 +100,9 @@ using EnvFactory = std::function<std::unique_ptr<Env>(const nlohmann::json& opti
 
 /// Registers a factory under `name`; envs call this from a static registrar in their family.
 bool register_env(const std::string& name, EnvFactory factory, std::string description);
+/// Throws InputError(file, pointer, "a registered env name (got ...; one of: ...)") unless `name` is registered.
+void require_registered_env(const std::string& name, const std::string& file, const std::string& pointer);
+
 /// Creates a registered env; throws InputError(file, pointer, "one of: ...") for an unknown name.
 std::unique_ptr<Env> make_env(const std::string& name, const nlohmann::json& options = {},
                               const std::string& file = "<command line>",

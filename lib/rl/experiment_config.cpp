@@ -13,7 +13,10 @@ void declare_ppo_experiment(ConfigSchema& schema) {
 
   schema.section("/env", "environment");
   schema.string("/env/name", "", "registered env name, e.g. cartpole, pendulum (cpo-eval --help lists them)")
-      .required();
+      .required()
+      .validated_by([](const json& value, const std::string& file, const std::string& location) {
+        require_registered_env(value.get<std::string>(), file, location);
+      });
   schema.string("/env/condition", "", "named condition of the env (empty: the env's default)");
   schema.object("/env/options", "env-specific options, validated by the env (cartpole: sutton_barto_reward; "
                                 "pendulum: g)");

@@ -169,7 +169,7 @@ TEST(JsonLines, WritesOneDocumentPerLineAndReadsThemBack) {
     read_json_lines(path);
     FAIL() << "no error";
   } catch (const InputError& error) {
-    EXPECT_EQ(error.location(), "line 2");
+    EXPECT_EQ(error.location(), "line 2, column 2");  // the column of the line where the JSON breaks
   }
 }
 

@@ -174,6 +174,7 @@ TEST(CausalAdvantage, BadSourcesAreInputErrors) {
 }
 
 TEST(CausalAdvantage, CpoSectionDeclaresDefaultsAndValidates) {
+  register_product_world();  // /env/name must be a registered env
   ConfigSchema schema;
   declare_ppo_experiment(schema);
   declare_cpo_section(schema);
@@ -188,7 +189,6 @@ TEST(CausalAdvantage, CpoSectionDeclaresDefaultsAndValidates) {
   // A PPO config read with the CPO schema stays PPO.
   const json ppo_user = {{"env", {{"name", "product_world"}}}};
   EXPECT_EQ(parse_cpo_section(ppo_experiment_schema().resolve(ppo_user, "p.json"), "p.json").lambda, 0.0);
-  register_product_world();
   const ExperimentConfig experiment =
       parse_experiment(ppo_experiment_schema().resolve(user, "c.json"), "c.json");
   EXPECT_EQ(CausalAdvantage::from_experiment(experiment)->context_variables(), std::vector<std::string>{"C"});
