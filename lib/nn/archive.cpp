@@ -3,14 +3,40 @@
 #include <bit>
 #include <cstring>
 
+#include <cmath>
+#include <cstdio>
+
+#include "core/checksum.hpp"
 #include "core/error.hpp"
 #include "core/fs.hpp"
+#include "core/json.hpp"
 
 namespace cpo::nn {
 
 namespace {
 constexpr char kMagic[8] = {'C', 'P', 'O', 'T', 'N', 'S', 'R', '\0'};
 constexpr std::size_t kPreambleBytes = sizeof(kMagic) + 4 + 8;  // magic, version, header length
+constexpr std::size_t kChecksumBytes = 4;
+
+std::string hex32(std::uint32_t value) {
+  char text[16];
+  std::snprintf(text, sizeof text, "0x%08x", value);
+  return text;
+}
+
+/// Throws InputError naming the tensor and the first value that is not finite or too large.
+void check_values(const Matrix& m, const std::string& name, const std::string& source) {
+  for (Index j = 0; j < m.cols(); ++j) {
+    for (Index i = 0; i < m.rows(); ++i) {
+      const double value = m(i, j);
+      if (std::isfinite(value) && std::fabs(value) <= kMaxTensorMagnitude) continue;
+      throw InputError(source, "tensor " + name,
+                       "finite values of magnitude at most 1e150, but element (" + std::to_string(i) + ", " +
+                           std::to_string(j) + ") is " + format_number(value) +
+                           " (a diverged or corrupted state; it is not loaded)");
+    }
+  }
+}
 
 std::string shape_text(Index rows, Index cols) { return std::to_string(rows) + "x" + std::to_string(cols); }
 
@@ -45,6 +71,7 @@ std::string encode_archive(const TensorArchive& archive) {
     const Matrix& m = entry.second;
     for (Index k = 0; k < m.size(); ++k) put_le(out, std::bit_cast<std::uint64_t>(m.data()[k]), 8);
   }
+  put_le(out, crc32c(out), 4);
   return out;
 }
 
@@ -52,18 +79,27 @@ TensorArchive decode_archive(std::string_view bytes, const std::string& source) 
   if (bytes.size() < kPreambleBytes || std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0)
     throw InputError(source, "", "a cpo tensor archive (it does not start with the magic bytes \"CPOTNSR\")");
   const auto version = static_cast<std::uint32_t>(get_le(bytes, sizeof(kMagic), 4));
+  if (version == 1)
+    throw InputError(source, "format version",
+                     std::to_string(kArchiveVersion) +
+                         " (the file has version 1, written by an older cpo without a checksum; train the run again "
+                         "with this version)");
   if (version != kArchiveVersion)
     throw InputError(source, "format version",
                      std::to_string(kArchiveVersion) + " (the file has version " + std::to_string(version) + ")");
+  if (bytes.size() < kPreambleBytes + kChecksumBytes)
+    throw InputError(source, "checksum", "a CRC-32C after the data (the file is truncated)");
+  const std::string_view body = bytes.substr(0, bytes.size() - kChecksumBytes);
+  const auto stored = static_cast<std::uint32_t>(get_le(bytes, body.size(), 4));
+  if (const std::uint32_t computed = crc32c(body); computed != stored)
+    throw InputError(source, "checksum",
+                     "CRC-32C " + hex32(computed) + " of the contents, but the file says " + hex32(stored) +
+                         " (it is corrupt: truncated, a flipped bit, or edited)");
+  bytes = body;
   const std::uint64_t header_size = get_le(bytes, sizeof(kMagic) + 4, 8);
   if (header_size > bytes.size() - kPreambleBytes)
     throw InputError(source, "header", std::to_string(header_size) + " bytes of JSON header (the file is truncated)");
-  nlohmann::json header;
-  try {
-    header = nlohmann::json::parse(bytes.substr(kPreambleBytes, header_size));
-  } catch (const nlohmann::json::parse_error& e) {
-    throw InputError(source, "header", std::string("a JSON header (") + e.what() + ")");
-  }
+  const nlohmann::json header = parse_json(bytes.substr(kPreambleBytes, header_size), source + " (header)");
   if (!header.is_object() || !header.contains("tensors") || !header["tensors"].is_array())
     throw InputError(source, "/tensors", "an array listing the tensors");
 
@@ -88,11 +124,12 @@ TensorArchive decode_archive(std::string_view bytes, const std::string& source) 
     if (archive.tensors.contains(name)) throw InputError(source, pointer, "a tensor name that appears only once (\"" + name + "\")");
     Matrix m(static_cast<Index>(rows), static_cast<Index>(cols));
     for (Index i = 0; i < m.size(); ++i, offset += 8) m.data()[i] = std::bit_cast<double>(get_le(bytes, offset, 8));
+    check_values(m, name, source);
     archive.tensors.emplace(name, std::move(m));
   }
   if (offset != bytes.size())
-    throw InputError(source, "", "the file to end after the last tensor (" + std::to_string(bytes.size() - offset) +
-                                     " extra bytes)");
+    throw InputError(source, "", "the file to end after the last tensor and the checksum (" +
+                                     std::to_string(bytes.size() - offset) + " extra bytes)");
   return archive;
 }
 

@@ -3,11 +3,14 @@
 ///
 /// Layout (all integers and doubles little-endian):
 ///   8 bytes  magic "CPOTNSR\0"
-///   4 bytes  format version (uint32, currently 1)
+///   4 bytes  format version (uint32, currently 2)
 ///   8 bytes  JSON header length L (uint64)
 ///   L bytes  JSON header: {"meta": <user fields>, "tensors": [{"name", "rows", "cols"}, ...]}
-///   then each tensor's rows*cols doubles, column-major, in the order of "tensors".
-/// The file must end exactly after the last tensor.
+///   then each tensor's rows*cols doubles, column-major, in the order of "tensors"
+///   4 bytes  CRC-32C of every byte before it (new in version 2)
+/// The file must end exactly after the checksum. Every load checks the checksum first, then
+/// that every tensor value is finite and of magnitude at most kMaxTensorMagnitude, and names
+/// the file and the tensor when one is not. Version 1 files (no checksum) are refused.
 #include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -19,7 +22,10 @@
 
 namespace cpo::nn {
 
-inline constexpr std::uint32_t kArchiveVersion = 1;
+inline constexpr std::uint32_t kArchiveVersion = 2;
+/// No parameter or statistic cpo stores comes near this; a larger value is corruption (its
+/// square, which Adam and the normalizers compute, would overflow).
+inline constexpr double kMaxTensorMagnitude = 1e150;
 
 /// Named matrices plus free-form JSON metadata (RNG state, step counters, specs, ...).
 struct TensorArchive {
@@ -30,7 +36,7 @@ struct TensorArchive {
 /// The archive's bytes in the format above.
 std::string encode_archive(const TensorArchive& archive);
 /// Parses bytes produced by encode_archive. `source` names the origin in errors (a path).
-/// Throws InputError on a wrong magic, version, header or size.
+/// Throws InputError on a wrong magic, version, checksum, header, size or tensor value.
 TensorArchive decode_archive(std::string_view bytes, const std::string& source);
 
 /// Writes the archive atomically (temp file + rename).

@@ -24,10 +24,12 @@ json rng_to_json(const Rng& rng) {
   return {{"s", state.s}, {"spare", state.spare}, {"has_spare", state.has_spare}};
 }
 
-Rng rng_from_json(const json& value) {
+Rng rng_from_json(const json& meta, const std::string& pointer, const std::string& source) {
+  const auto s = json_at<std::vector<std::uint64_t>>(meta, pointer + "/s", source);
+  if (s.size() != 4) throw InputError(source, pointer + "/s", "4 words of RNG state");
   Rng rng;
-  rng.set_state({value.at("s").get<std::array<std::uint64_t, 4>>(), value.at("spare").get<double>(),
-                 value.at("has_spare").get<bool>()});
+  rng.set_state({{s[0], s[1], s[2], s[3]}, json_at<double>(meta, pointer + "/spare", source),
+                 json_at<bool>(meta, pointer + "/has_spare", source)});
   return rng;
 }
 
@@ -360,13 +362,12 @@ MetricsRow PpoTrainer::update(double learning_rate, double clip_coef) {
         throw TrainingDiverged("PPO loss is " + std::to_string(loss) + " at iteration " + std::to_string(iteration_) +
                                ", epoch " + std::to_string(epoch + 1) + " (policy_loss " +
                                std::to_string(last.policy_loss) + ", value_loss " + std::to_string(last.value_loss) +
-                               "); stopping, the last good checkpoint is kept");
+                               ")");
       }
       grad_norm = nn::clip_grad_norm(parameters_, ppo.max_grad_norm);
       if (!std::isfinite(grad_norm)) {
         throw TrainingDiverged("gradient norm is " + std::to_string(grad_norm) + " at iteration " +
-                               std::to_string(iteration_) + ", epoch " + std::to_string(epoch + 1) +
-                               "; stopping, the last good checkpoint is kept");
+                               std::to_string(iteration_) + ", epoch " + std::to_string(epoch + 1));
       }
       optimizer_.def.lr = learning_rate;
       optimizer_.step(parameters_);
@@ -452,19 +453,29 @@ nn::TensorArchive PpoTrainer::checkpoint() const {
                                {"env_episode_costs", env_state.episode_costs},
                                {"env_episode_lengths", env_state.episode_lengths},
                                {"env_state_hashes", env_state.state_hashes}};
+  archive.meta["header"] = checkpoint_header();
   if (correction_) correction_->save_state(archive);
   return archive;
 }
 
+json PpoTrainer::checkpoint_header() const {
+  return {{"format_version", kCheckpointFormatVersion},
+          {"env", config_.env.name},
+          {"condition", envs_.env(0).condition()},
+          {"spec", spec_to_json(envs_.spec())},
+          {"policy", config_.resolved.at("policy")},
+          {"global_step", global_step_},
+          {"iteration", iteration_}};
+}
+
 void PpoTrainer::restore(const nn::TensorArchive& archive, const std::string& source) {
-  const json header = archive.meta.contains("trainer") ? archive.meta.at("trainer") : json();
-  if (!header.is_object() || header.value("format_version", 0) != kCheckpointFormatVersion) {
+  const json& meta = archive.meta;
+  if (json_at_or<json>(meta, "/trainer/format_version", json(), source) != json(kCheckpointFormatVersion)) {
     throw InputError(source, "/trainer/format_version",
                      "a PPO checkpoint of format version " + std::to_string(kCheckpointFormatVersion));
   }
-  if (header.at("env").get<std::string>() != config_.env.name) {
-    throw InputError(source, "/trainer/env", "a checkpoint of env '" + config_.env.name + "', not '" +
-                                                          header.at("env").get<std::string>() + "'");
+  if (const auto env = json_at<std::string>(meta, "/trainer/env", source); env != config_.env.name) {
+    throw InputError(source, "/trainer/env", "a checkpoint of env '" + config_.env.name + "', not '" + env + "'");
   }
   nn::restore_parameters(archive, parameters_, source);
   nn::restore_adam(archive, optimizer_, parameters_, "adam", source);
@@ -479,19 +490,25 @@ void PpoTrainer::restore(const nn::TensorArchive& archive, const std::string& so
   read_vector("reward_norm/mean", reward_scaler_.stats.mean);
   read_vector("reward_norm/var", reward_scaler_.stats.var);
   read_vector("reward_norm/returns", reward_scaler_.discounted_returns);
-  obs_normalizer_.stats.count = header.at("obs_norm_count").get<double>();
-  reward_scaler_.stats.count = header.at("reward_norm_count").get<double>();
+  obs_normalizer_.stats.count = json_at<double>(meta, "/trainer/obs_norm_count", source);
+  reward_scaler_.stats.count = json_at<double>(meta, "/trainer/reward_norm_count", source);
   read_matrix("rollout/next_obs", next_obs_);
   read_matrix("rollout/next_episode_starts", next_episode_starts_);
   for (std::size_t layer = 0; layer < hidden_.size(); ++layer) {
     read_matrix("rollout/hidden/" + std::to_string(layer), hidden_[layer]);
   }
   VectorEnv::State env_state;
-  env_state.episodes = header.at("env_episodes").get<std::vector<std::uint64_t>>();
-  env_state.episode_returns = header.at("env_episode_returns").get<std::vector<double>>();
-  env_state.episode_costs = header.at("env_episode_costs").get<std::vector<double>>();
-  env_state.episode_lengths = header.at("env_episode_lengths").get<std::vector<int>>();
-  env_state.state_hashes = header.at("env_state_hashes").get<std::vector<std::uint64_t>>();
+  env_state.episodes = json_at<std::vector<std::uint64_t>>(meta, "/trainer/env_episodes", source);
+  env_state.episode_returns = json_at<std::vector<double>>(meta, "/trainer/env_episode_returns", source);
+  env_state.episode_costs = json_at<std::vector<double>>(meta, "/trainer/env_episode_costs", source);
+  env_state.episode_lengths = json_at<std::vector<int>>(meta, "/trainer/env_episode_lengths", source);
+  env_state.state_hashes = json_at<std::vector<std::uint64_t>>(meta, "/trainer/env_state_hashes", source);
+  for (const std::size_t size : {env_state.episode_returns.size(), env_state.episode_costs.size(),
+                                 env_state.episode_lengths.size(), env_state.state_hashes.size()}) {
+    if (size != envs_.size() || env_state.episodes.size() != envs_.size()) {
+      throw InputError(source, "/trainer/env_episodes", "the state of " + std::to_string(envs_.size()) + " envs");
+    }
+  }
   for (std::size_t i = 0; i < env_state.episodes.size(); ++i) {
     const std::string name = "envs/" + std::to_string(i) + "/actions";
     const auto found = archive.tensors.find(name);
@@ -499,24 +516,19 @@ void PpoTrainer::restore(const nn::TensorArchive& archive, const std::string& so
     env_state.actions_since_reset.push_back(found->second);
   }
   envs_.restore(env_state);
-  action_rng_ = rng_from_json(header.at("rng_action"));
-  shuffle_rng_ = rng_from_json(header.at("rng_shuffle"));
-  global_step_ = header.at("global_step").get<std::int64_t>();
-  iteration_ = header.at("iteration").get<std::int64_t>();
+  action_rng_ = rng_from_json(meta, "/trainer/rng_action", source);
+  shuffle_rng_ = rng_from_json(meta, "/trainer/rng_shuffle", source);
+  global_step_ = json_at<std::int64_t>(meta, "/trainer/global_step", source);
+  iteration_ = json_at<std::int64_t>(meta, "/trainer/iteration", source);
   steps_at_start_ = global_step_;
   seconds_ = 0.0;
   if (correction_) correction_->load_state(archive, source);
 }
 
 void PpoTrainer::save_checkpoint(const RunDir& run) const {
-  nn::save_archive(run.checkpoint_bin(), checkpoint());
-  write_json_atomic(run.checkpoint_json(), {{"format_version", kCheckpointFormatVersion},
-                                            {"env", config_.env.name},
-                                            {"condition", envs_.env(0).condition()},
-                                            {"spec", spec_to_json(envs_.spec())},
-                                            {"policy", config_.resolved.at("policy")},
-                                            {"global_step", global_step_},
-                                            {"iteration", iteration_}});
+  const nn::TensorArchive archive = checkpoint();
+  nn::save_archive(run.checkpoint_bin(), archive);
+  write_json_atomic(run.checkpoint_json(), archive.meta.at("header"));
 }
 
 }  // namespace cpo::rl
@@ -529,13 +541,17 @@ TrainedPolicy load_trained_policy(const RunDir& run) {
   trained.config = parse_experiment(ppo_experiment_schema().resolve(read_run_config(run), config_file), config_file);
   trained.spec = make_experiment_env(trained.config)->spec();
 
-  const std::string header_file = run.checkpoint_json().string();
-  if (!std::filesystem::exists(run.checkpoint_json())) {
-    throw InputError(header_file, "", "a checkpoint header (the run has not written a checkpoint yet)");
+  const std::string source = run.checkpoint_bin().string();
+  if (!std::filesystem::exists(run.checkpoint_bin())) {
+    throw InputError(source, "", "a checkpoint (the run has not written one yet)");
   }
-  const json header = read_json_file(run.checkpoint_json());
-  if (json_at<int>(header, "/format_version", header_file) != kCheckpointFormatVersion) {
-    throw InputError(header_file, "/format_version", "checkpoint format version " + std::to_string(kCheckpointFormatVersion));
+  // The header inside the archive, written in the same rename as the parameters it describes.
+  const nn::TensorArchive archive = nn::load_archive(run.checkpoint_bin());
+  const std::string header_file = source + " (header)";
+  const json header = json_at_or<json>(archive.meta, "/header", json(), header_file);
+  if (!header.is_object() || json_at_or<int>(header, "/format_version", 0, header_file) != kCheckpointFormatVersion) {
+    throw InputError(header_file, "/format_version",
+                     "checkpoint format version " + std::to_string(kCheckpointFormatVersion));
   }
   const json expected = spec_to_json(trained.spec);
   for (const char* part : {"/observation", "/action_kind", "/action", "/action_count"}) {
@@ -548,18 +564,15 @@ TrainedPolicy load_trained_policy(const RunDir& run) {
                            stored.dump());
     }
   }
-  const nn::TensorArchive archive = nn::load_archive(run.checkpoint_bin());
   Rng unused_init(0);
   trained.policy = std::make_unique<ActorCritic>(trained.config.policy, trained.spec, unused_init);
-  const std::string source = run.checkpoint_bin().string();
   nn::restore_parameters(archive, trained.policy->parameters(), source);
   const Eigen::Index obs_size = trained.spec.observation_size();
   trained.normalizer = ObservationNormalizer(obs_size, trained.config.ppo.norm_obs);
   trained.normalizer.stats.mean = nn::require_tensor(archive, "obs_norm/mean", obs_size, 1, source).col(0);
   trained.normalizer.stats.var = nn::require_tensor(archive, "obs_norm/var", obs_size, 1, source).col(0);
-  const json& meta = archive.meta.at("trainer");
-  trained.normalizer.stats.count = meta.at("obs_norm_count").get<double>();
-  trained.global_step = meta.at("global_step").get<std::int64_t>();
+  trained.normalizer.stats.count = json_at<double>(archive.meta, "/trainer/obs_norm_count", source);
+  trained.global_step = json_at<std::int64_t>(archive.meta, "/trainer/global_step", source);
   return trained;
 }
 

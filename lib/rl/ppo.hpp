@@ -46,7 +46,8 @@ PpoLoss ppo_loss(nn::Tape& tape, const PolicyEvaluation& evaluation, const Minib
                  const PpoConfig& config);
 
 /// Thrown when a loss or gradient is NaN/Inf; the run stops without writing a checkpoint, so
-/// the last good one stays on disk.
+/// the last good one (if the run wrote one) stays on disk. The message says what diverged and
+/// where; the training loop adds which checkpoint, if any, is kept.
 class TrainingDiverged : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
@@ -71,8 +72,9 @@ class AdvantageCorrection {
   virtual void load_state(const nn::TensorArchive& /*archive*/, const std::string& /*source*/) {}
 };
 
-/// Version of checkpoint.bin / checkpoint.json written by PpoTrainer.
-inline constexpr int kCheckpointFormatVersion = 1;
+/// Version of checkpoint.bin / checkpoint.json written by PpoTrainer. 2: the archive is
+/// checksummed and holds the header (checkpoint.json is a readable copy of it, never read back).
+inline constexpr int kCheckpointFormatVersion = 2;
 
 /// The JSON description of a spec stored in checkpoint.json (features, bounds, action kind).
 json spec_to_json(const EnvSpec& spec);
@@ -92,6 +94,7 @@ class PpoTrainer {
   std::int64_t global_step() const { return global_step_; }
   std::int64_t iteration() const { return iteration_; }
   const ExperimentConfig& config() const { return config_; }
+  const EnvSpec& spec() const { return envs_.spec(); }
   ActorCritic& policy() { return *policy_; }
   const ObservationNormalizer& obs_normalizer() const { return obs_normalizer_; }
   const RolloutBuffer& rollout() const { return buffer_; }
@@ -102,8 +105,12 @@ class PpoTrainer {
   /// Restores a checkpoint written by a trainer of the same config; `source` names it in
   /// errors (InputError on a mismatch).
   void restore(const nn::TensorArchive& archive, const std::string& source);
-  /// Writes checkpoint.bin and checkpoint.json (format version, env, specs) atomically.
+  /// Writes checkpoint.bin atomically: parameters, state and the header (format version, env,
+  /// condition, specs, policy, step), one file, one rename, so header and body never disagree.
+  /// Then checkpoint.json, the header for people and tools (loaders read the archive's copy).
   void save_checkpoint(const RunDir& run) const;
+  /// The header stored in the archive's meta under "header" (and copied to checkpoint.json).
+  json checkpoint_header() const;
 
  private:
   /// The inputs of one minibatch (or shard): MLP rows, or GRU sequences.

@@ -1,6 +1,7 @@
 #include "rl/training_run.hpp"
 
 #include <chrono>
+#include <algorithm>
 #include <cmath>
 
 #include "core/log.hpp"
@@ -17,6 +18,48 @@ double metric(const MetricsRow& row, const std::string& name) {
   return std::nan("");
 }
 
+/// Records a failed health check: a warning the first time, a count after.
+void record_warning(std::vector<TrainingWarning>& warnings, const std::string& kind, std::int64_t iteration,
+                    const std::string& message) {
+  for (TrainingWarning& warning : warnings) {
+    if (warning.kind == kind) {
+      ++warning.iterations;
+      return;
+    }
+  }
+  spdlog::warn("{}", message);
+  warnings.push_back({kind, message, iteration, 1});
+}
+
+}  // namespace
+
+void check_training_health(const EnvSpec& spec, std::int64_t iteration, const MetricsRow& row,
+                           std::vector<TrainingWarning>& warnings) {
+  const double entropy = metric(row, "losses/entropy");
+  const bool discrete = spec.action_kind == ActionKind::discrete;
+  const double dimensions = discrete ? 1.0 : static_cast<double>(std::max<std::size_t>(spec.action.size(), 1));
+  const double threshold = discrete ? kCollapsedEntropyDiscrete : kCollapsedEntropyPerDimension;
+  if (std::isfinite(entropy) && entropy / dimensions < threshold) {
+    record_warning(warnings, "entropy_collapse", iteration,
+                   "policy collapsed: entropy " + format_number(entropy) + (discrete ? "" : " nats over " +
+                   format_number(dimensions) + " action dimensions") + " at iteration " +
+                   std::to_string(iteration) + " is below " + format_number(threshold) +
+                   (discrete ? " nats" : " nats per dimension") +
+                   " (actions are deterministic, so PPO's ratio is unreliable; lower /ppo/learning_rate or raise "
+                   "/ppo/ent_coef)");
+  }
+  const double approx_kl = metric(row, "losses/approx_kl");
+  if (std::isfinite(approx_kl) && approx_kl > kExplodingApproxKl) {
+    record_warning(warnings, "approx_kl_explosion", iteration,
+                   "policy update exploded: approx_kl " + format_number(approx_kl) + " at iteration " +
+                       std::to_string(iteration) + " is above " + format_number(kExplodingApproxKl) +
+                       " nats (PPO keeps it near 0.01-0.05; lower /ppo/learning_rate, check /ppo/clip_coef, or set "
+                       "/ppo/target_kl)");
+  }
+}
+
+namespace {
+
 TrainingRunResult train_loop(const RunDir& run, PpoTrainer& trainer, const TrainingRunOptions& options) {
   const ExperimentConfig& config = trainer.config();
   TrainingRunResult result;
@@ -30,7 +73,16 @@ TrainingRunResult train_loop(const RunDir& run, PpoTrainer& trainer, const Train
   std::int64_t last_checkpoint = start_steps;
   std::optional<double> last_return;
   while (!trainer.finished()) {
-    result.last_metrics = trainer.iterate();
+    try {
+      result.last_metrics = trainer.iterate();
+    } catch (const TrainingDiverged& error) {
+      const bool kept = std::filesystem::exists(run.checkpoint_bin());
+      throw TrainingDiverged(std::string(error.what()) + "; stopping. " +
+                             (kept ? "The last good checkpoint, " + run.checkpoint_bin().string() + " at step " +
+                                         std::to_string(last_checkpoint) + ", is kept"
+                                   : std::string("No good checkpoint exists: the run diverged before its first one")));
+    }
+    check_training_health(trainer.spec(), trainer.iteration(), result.last_metrics, result.warnings);
     metrics.append(trainer.global_step(), result.last_metrics);
     const double episodic_return = metric(result.last_metrics, "charts/episodic_return");
     if (!std::isnan(episodic_return)) last_return = episodic_return;
@@ -45,11 +97,16 @@ TrainingRunResult train_loop(const RunDir& run, PpoTrainer& trainer, const Train
     if (stopping) break;
   }
   progress.finish();
+  remove_orphaned_temp_files(run.root);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   result.completed = trainer.finished();
   result.global_step = trainer.global_step();
   result.iterations = trainer.iteration();
   result.steps_per_second = seconds > 0 ? static_cast<double>(trainer.global_step() - start_steps) / seconds : 0.0;
+  for (const TrainingWarning& warning : result.warnings) {
+    spdlog::warn("{} failed in {} iteration(s) from iteration {}", warning.kind, warning.iterations,
+                 warning.first_iteration);
+  }
   spdlog::info("{} {} at step {} ({} iterations, {:.0f} steps/s), last episodic return {:.2f}",
                result.completed ? "finished" : "stopped", run.root.string(), result.global_step, result.iterations,
                result.steps_per_second, last_return.value_or(std::nan("")));
@@ -71,13 +128,20 @@ TrainingRunResult start_training(const json& resolved_config, const std::string&
 
 TrainingRunResult resume_training(const std::filesystem::path& run_dir, const TrainingRunOptions& options) {
   const RunDir run = open_run_dir(run_dir);
+  // A process killed inside write_file_atomic leaves its temp file; nothing else writes here now.
+  if (const std::size_t removed = remove_orphaned_temp_files(run.root); removed > 0) {
+    spdlog::info("removed {} temp file(s) of interrupted writes in {}", removed, run.root.string());
+  }
   const std::string config_file = run.config_json().string();
   const ExperimentConfig config =
       parse_experiment(options.schema->resolve(read_run_config(run), config_file), config_file);
   ThreadPool pool(options.threads);
   PpoTrainer trainer(config, &pool, options.make_correction ? options.make_correction(config) : nullptr);
   if (std::filesystem::exists(run.checkpoint_bin())) {
-    trainer.restore(nn::load_archive(run.checkpoint_bin()), run.checkpoint_bin().string());
+    const nn::TensorArchive archive = nn::load_archive(run.checkpoint_bin());
+    trainer.restore(archive, run.checkpoint_bin().string());
+    // checkpoint.json is a copy of the archive's header; a kill between the two renames leaves it stale.
+    write_json_atomic(run.checkpoint_json(), trainer.checkpoint_header());
     spdlog::info("resuming {} from step {}", run.root.string(), trainer.global_step());
   } else {
     spdlog::info("resuming {}: no checkpoint yet, starting from step 0", run.root.string());
@@ -89,13 +153,22 @@ TrainingRunResult resume_training(const std::filesystem::path& run_dir, const Tr
 json training_result_to_json(const TrainingRunResult& result) {
   json final_metrics = json::object();
   for (const auto& [key, value] : result.last_metrics) final_metrics[key] = value;
+  json warnings = json::array();
+  for (const TrainingWarning& warning : result.warnings) {
+    warnings.push_back({{"kind", warning.kind},
+                        {"message", warning.message},
+                        {"first_iteration", warning.first_iteration},
+                        {"iterations", warning.iterations}});
+  }
   return {{"run", result.run.root.string()},
           {"env", result.env},
           {"completed", result.completed},
           {"global_step", result.global_step},
           {"iterations", result.iterations},
           {"sps", result.steps_per_second},
-          {"final", final_metrics}};
+          {"final", final_metrics},
+          {"healthy", result.warnings.empty()},
+          {"warnings", warnings}};
 }
 
 }  // namespace cpo::rl

@@ -7,6 +7,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "core/json.hpp"
 #include "core/run_dir.hpp"
@@ -26,6 +27,24 @@ struct TrainingRunOptions {
   std::function<std::shared_ptr<AdvantageCorrection>(const ExperimentConfig&)> make_correction;
 };
 
+/// Thresholds of the health checks every training iteration runs (docs/core.md "Training
+/// health"). A policy whose entropy falls below them has collapsed to (nearly) deterministic
+/// actions, so PPO's ratio explodes and the run stops learning; an approx_kl above
+/// kExplodingApproxKl means one update moved the policy by more than a nat (PPO's trust region
+/// is ~0.01–0.05), typically a learning rate too high with no effective clipping.
+inline constexpr double kCollapsedEntropyDiscrete = 1e-6;  ///< nats, categorical entropy
+/// nats per action dimension of a diagonal Gaussian: σ ≈ 2e-9 (entropy 0.5·ln(2πe) + ln σ).
+inline constexpr double kCollapsedEntropyPerDimension = -18.0;
+inline constexpr double kExplodingApproxKl = 1.0;  ///< nats, losses/approx_kl of the last minibatch
+
+/// A health check that failed during the run: the first iteration and how many iterations.
+struct TrainingWarning {
+  std::string kind;     ///< "entropy_collapse" or "approx_kl_explosion"
+  std::string message;  ///< one sentence with the first value seen and the threshold
+  std::int64_t first_iteration = 0;
+  std::int64_t iterations = 0;  ///< iterations of this process that failed the check
+};
+
 struct TrainingRunResult {
   RunDir run;
   std::string env;
@@ -34,7 +53,14 @@ struct TrainingRunResult {
   std::int64_t iterations = 0;
   double steps_per_second = 0.0;  ///< this process's whole loop (env + inference + update)
   MetricsRow last_metrics;        ///< the final metrics row (empty if no iteration ran)
+  std::vector<TrainingWarning> warnings;  ///< failed health checks (also logged as warnings)
 };
+
+/// The health checks of one iteration's metrics row (losses/entropy, losses/approx_kl) against
+/// the thresholds above: a failed check is added to `warnings` and logged the first time, and
+/// counted after that.
+void check_training_health(const EnvSpec& spec, std::int64_t iteration, const MetricsRow& row,
+                           std::vector<TrainingWarning>& warnings);
 
 /// Creates the run directory `out` (InputError if it already holds a run), writes config.json
 /// (the resolved config) and trains.
@@ -46,7 +72,8 @@ TrainingRunResult start_training(const json& resolved_config, const std::string&
 /// recomputed.
 TrainingRunResult resume_training(const std::filesystem::path& run_dir, const TrainingRunOptions& options);
 
-/// {"run", "env", "completed", "global_step", "iterations", "sps", "final": {metric: value}}.
+/// {"run", "env", "completed", "global_step", "iterations", "sps", "final": {metric: value},
+///  "healthy": no warnings, "warnings": [{"kind", "message", "first_iteration", "iterations"}]}.
 json training_result_to_json(const TrainingRunResult& result);
 
 }  // namespace cpo::rl

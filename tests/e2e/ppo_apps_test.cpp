@@ -13,6 +13,7 @@
 #include "core/json.hpp"
 #include "run_binary.hpp"
 #include "core/run_dir.hpp"
+#include "nn/archive.hpp"
 
 namespace {
 
@@ -141,7 +142,7 @@ TEST(PpoApps, ShortCartPoleTrainingClearlyBeatsRandom) {
     EXPECT_TRUE(fs::exists(out / file)) << file;
   }
   const cpo::json header = cpo::read_json_file(out / "checkpoint.json");
-  EXPECT_EQ(header["format_version"], 1);
+  EXPECT_EQ(header["format_version"], 2);
   EXPECT_EQ(header["spec"]["action_count"], 2);
   EXPECT_EQ(header["spec"]["observation"].size(), 4u);
   const cpo::MetricsTable metrics = cpo::read_metrics(out / "metrics.csv");
@@ -164,12 +165,13 @@ TEST(PpoApps, ShortCartPoleTrainingClearlyBeatsRandom) {
   EXPECT_EQ(unknown_shift.exit_code, 2);
   EXPECT_NE(unknown_shift.err.find("long_pole"), std::string::npos) << unknown_shift.err;
 
-  // A checkpoint whose action spec differs from the env's is refused, naming the field.
+  // A checkpoint whose action spec differs from the env's is refused, naming the field (the header
+  // that counts is the one inside checkpoint.bin; checkpoint.json is a copy for reading).
   const fs::path tampered = scratch("tampered");
   fs::copy(out, tampered, fs::copy_options::recursive);
-  cpo::json bad_header = cpo::read_json_file(tampered / "checkpoint.json");
-  bad_header["spec"]["action_count"] = 3;
-  cpo::write_json_atomic(tampered / "checkpoint.json", bad_header);
+  cpo::nn::TensorArchive archive = cpo::nn::load_archive(tampered / "checkpoint.bin");
+  archive.meta["header"]["spec"]["action_count"] = 3;
+  cpo::nn::save_archive(tampered / "checkpoint.bin", archive);
   const Result mismatch = run("cpo-eval", "--run " + tampered.string());
   EXPECT_EQ(mismatch.exit_code, 2);
   EXPECT_NE(mismatch.err.find("/spec/action_count"), std::string::npos) << mismatch.err;

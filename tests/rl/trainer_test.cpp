@@ -173,7 +173,7 @@ TEST(Trainer, DivergenceStopsWithAClearMessage) {
     trainer.iterate();
     FAIL() << "a NaN loss was accepted";
   } catch (const TrainingDiverged& error) {
-    EXPECT_NE(std::string(error.what()).find("last good checkpoint"), std::string::npos);
+    EXPECT_NE(std::string(error.what()).find("PPO loss is nan at iteration 1"), std::string::npos) << error.what();
   }
 }
 
