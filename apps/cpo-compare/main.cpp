@@ -3,6 +3,7 @@
 /// Welch t-tests with Cohen's d against a baseline, as Markdown, CSV and JSON.
 #include <CLI/CLI.hpp>
 #include <iostream>
+#include <set>
 
 #include "core/app.hpp"
 #include "core/error.hpp"
@@ -40,8 +41,13 @@ int main(int argc, char** argv) {
 
   return cpo::run_app(argc, argv, app, [&] {
     std::vector<cpo::eval::EvalDocument> documents;
+    std::set<std::string> names;
     for (const std::vector<std::string>& group : methods) {
       if (group.size() < 2) throw cpo::InputError("--method", group.empty() ? "" : group[0], "a name and at least one file");
+      if (!names.insert(group[0]).second) {
+        throw cpo::InputError("--method " + group[0], "",
+                              "each method name once (give all of a method's files after one --method)");
+      }
       for (std::size_t i = 1; i < group.size(); ++i) documents.push_back(cpo::eval::read_eval_document(group[0], group[i]));
     }
     cpo::json paper = nullptr;

@@ -4,6 +4,8 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <limits>
+#include <optional>
 #include <map>
 #include <set>
 #include <tuple>
@@ -95,8 +97,53 @@ std::string test_name(const std::string& method, const std::string& baseline) { 
 
 std::span<const MetricColumn> metric_columns() { return kColumns; }
 
+namespace {
+/// The number at `pointer` (finite), checked against [min, max]; nullopt when absent and optional.
+std::optional<double> checked_number(const json& document, const std::string& pointer, double min, double max,
+                                     bool required, const std::string& file) {
+  const json* value = json_detail::find(document, pointer);
+  if (value == nullptr && !required) return std::nullopt;
+  const double number = json_at<double>(document, pointer, file);
+  if (!(number >= min && number <= max)) {
+    const std::string range = std::isinf(min)   ? "<= " + format_number(max)
+                              : std::isinf(max) ? ">= " + format_number(min)
+                                                : "in [" + format_number(min) + ", " + format_number(max) + "]";
+    json_detail::throw_mismatch(file, pointer, "a number " + range, *value);
+  }
+  return number;
+}
+}  // namespace
+
+void validate_eval_document(const json& document, const std::string& file) {
+  if (!document.is_object()) json_detail::throw_mismatch(file, "(document root)", "a cpo-eval --json document (an object)", document);
+  const auto require_name = [&](const char* key) {
+    if (json_at<std::string>(document, key, file).empty()) throw InputError(file, key, "a non-empty string");
+  };
+  require_name("/condition");
+  require_name("/run");
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  if (json_detail::find(document, "/episodes") != nullptr) {
+    json_detail::read_integer(*json_detail::find(document, "/episodes"), 1, std::numeric_limits<std::int64_t>::max(),
+                              file, "/episodes");
+  }
+  checked_number(document, "/return/mean", -inf, inf, true, file);
+  checked_number(document, "/return/sd", 0.0, inf, false, file);
+  checked_number(document, "/success_rate", 0.0, 1.0, true, file);
+  checked_number(document, "/collision_rate", 0.0, 1.0, true, file);
+  checked_number(document, "/cost_rate", 0.0, inf, false, file);
+  for (const char* key : {"/latency_ms/mean", "/latency_ms/p50", "/latency_ms/p99"}) {
+    checked_number(document, key, 0.0, inf, true, file);
+  }
+  if (const json* cfs = json_detail::find(document, "/cfs"); cfs != nullptr && !cfs->is_null()) {
+    checked_number(document, "/cfs", -inf, 1.0, true, file);
+  }
+  require_name("/env");
+}
+
 EvalDocument read_eval_document(const std::string& method, const std::string& file) {
-  return EvalDocument{method, file, read_json_file(file)};
+  EvalDocument document{method, file, read_json_file(file)};
+  validate_eval_document(document.document, file);
+  return document;
 }
 
 const Cell* Comparison::find(const std::string& method, const std::string& group, const std::string& metric) const {
@@ -115,13 +162,10 @@ Comparison compare(std::span<const EvalDocument> documents, const ComparisonOpti
   for (const EvalDocument& doc : documents) {
     if (std::find(result.methods.begin(), result.methods.end(), doc.method) == result.methods.end())
       result.methods.push_back(doc.method);
-    const json* condition = json_detail::find(doc.document, "/condition");
-    if (condition == nullptr || !condition->is_string())
-      throw InputError(doc.file, "/condition", "the condition the document was evaluated under (a cpo-eval --json document)");
-    const std::string cond = condition->get<std::string>();
+    validate_eval_document(doc.document, doc.file);
+    const std::string cond = doc.document.at("condition").get<std::string>();
     if (cond == kAcrossGroup) throw InputError(doc.file, "/condition", std::string("a condition not named ") + kAcrossGroup);
-    const json* run_value = json_detail::find(doc.document, "/run");
-    const std::string run = run_value != nullptr && run_value->is_string() ? run_value->get<std::string>() : doc.file;
+    const std::string run = doc.document.at("run").get<std::string>();
     auto& by_condition = values[{doc.method, run}];
     if (by_condition.count(cond) != 0)
       throw InputError(doc.file, "/condition",

@@ -21,8 +21,16 @@ struct EvalDocument {
   json document;
 };
 
-/// Reads `file` as the EvalDocument of `method` (InputError when it is missing or not JSON).
+/// Reads `file` as the EvalDocument of `method` and validates it (InputError naming the file and
+/// the JSON pointer when it is missing, not JSON, or not a valid cpo-eval document).
 EvalDocument read_eval_document(const std::string& method, const std::string& file);
+
+/// Checks what the comparison relies on in a cpo-eval --json document: an object with the strings
+/// "run" (the run's identity, which pairs its conditions), "condition" and "env"; "return": {"mean"
+/// finite, "sd" >= 0 if present}; "success_rate" and "collision_rate" in [0, 1]; "latency_ms":
+/// {"mean", "p50", "p99"} >= 0; and where present "episodes" an integer >= 1, "cost_rate" >= 0,
+/// "cfs" null or a number <= 1. Throws InputError(file, pointer, ...).
+void validate_eval_document(const json& document, const std::string& file);
 
 /// The group that holds the per-run metrics computed across a run's conditions.
 inline constexpr const char* kAcrossGroup = "across";
