@@ -4,6 +4,7 @@ project(cpo VERSION 0.1.0 DESCRIPTION "Causal Policy Optimization toolchain" LAN
 option(CPO_BUILD_TESTS "Build GoogleTest unit/end-to-end tests and benchmarks" ON)
 option(CPO_WITH_MPI "Build MPI-parallel training (not used yet)" OFF)
 option(CPO_WERROR "Treat compiler warnings as errors (scripts/test.sh turns this on)" OFF)
+option(CPO_BUILD_FUZZERS "Build the libFuzzer targets of tests/fuzz with ASan + UBSan (Clang; scripts/fuzz.sh)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -32,6 +33,16 @@ endif()
 option(CPO_WITH_LCM "Build the LCM deployment transport (default ON when liblcm and lcm-gen are found)" ${_cpo_lcm_default})
 if(CPO_WITH_LCM AND NOT (LCM_FOUND AND LCM_GEN))
   message(FATAL_ERROR "CPO_WITH_LCM=ON but liblcm-dev (pkg-config lcm) or lcm-gen (liblcm-bin) is missing")
+endif()
+
+if(CPO_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "CPO_BUILD_FUZZERS needs Clang with libFuzzer (CXX=clang++-14; Debian: clang-14, libclang-rt-14-dev)")
+  endif()
+  # Everything the targets link is instrumented: coverage for libFuzzer, and the sanitizers.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 
 add_library(cpo_warnings INTERFACE)
@@ -74,4 +85,7 @@ endforeach()
 if(CPO_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(CPO_BUILD_TESTS OR CPO_BUILD_FUZZERS)
+  add_subdirectory(tests/fuzz)
 endif()

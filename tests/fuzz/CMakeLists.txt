@@ -1,0 +1,30 @@
+# tests/fuzz/fuzz_<name>.cpp: one libFuzzer target per loader (DESIGN.md: hostile input never
+# crashes). With CPO_BUILD_FUZZERS (Clang; scripts/fuzz.sh) each becomes fuzz_<name>, linked with
+# libFuzzer, ASan and UBSan. With CPO_BUILD_TESTS each also becomes replay_<name>, which the
+# normal build's ctest runs over the regression corpus corpus/<name>/.
+set(_fuzz_libs_config cpo_rl "$<LINK_LIBRARY:WHOLE_ARCHIVE,cpo_env_classic>")
+set(_fuzz_libs_scm_spec cpo_scm)
+set(_fuzz_libs_csv cpo_scm)
+set(_fuzz_libs_archive cpo_nn)
+set(_fuzz_libs_eval_document cpo_eval)
+
+file(GLOB _fuzz_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_*.cpp)
+foreach(src IN LISTS _fuzz_sources)
+  get_filename_component(name ${src} NAME_WE)
+  string(REGEX REPLACE "^fuzz_" "" target ${name})
+  if(NOT DEFINED _fuzz_libs_${target})
+    message(FATAL_ERROR "tests/fuzz: set _fuzz_libs_${target} to the libraries ${name}.cpp needs")
+  endif()
+  if(CPO_BUILD_FUZZERS)
+    add_executable(${name} ${src})
+    target_link_libraries(${name} PRIVATE ${_fuzz_libs_${target}} cpo_warnings)
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+    set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/fuzz)
+  endif()
+  if(CPO_BUILD_TESTS)
+    add_executable(replay_${target} ${src} ${CMAKE_CURRENT_SOURCE_DIR}/replay_main.cpp)
+    target_link_libraries(replay_${target} PRIVATE ${_fuzz_libs_${target}} cpo_warnings)
+    add_test(NAME fuzz_corpus.${target} COMMAND replay_${target} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${target})
+    set_tests_properties(fuzz_corpus.${target} PROPERTIES LABELS fuzz TIMEOUT 60)
+  endif()
+endforeach()
