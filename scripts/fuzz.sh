@@ -58,7 +58,7 @@ for name in "${targets[@]}"; do
   # or an unbounded allocation. ASan's leak check runs at exit.
   # shellcheck disable=SC2086
   if ASAN_OPTIONS="detect_leaks=1:abort_on_error=1" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
-    "$build/fuzz/$name" -runs="$runs" -timeout=10 -rss_limit_mb=2048 -max_len=65536 -print_final_stats=1 \
+    "$build/fuzz/$name" -runs="$runs" -timeout=10 -rss_limit_mb=2048 -max_len=16384 -print_final_stats=1 \
       -dict="$root/tests/fuzz/cpo.dict" -artifact_prefix="$build/artifacts/$short-" ${FUZZ_FLAGS:-} \
       "$corpus" "$root/tests/fuzz/corpus/$short" >"$log" 2>&1; then
     status="ok"

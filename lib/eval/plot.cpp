@@ -7,10 +7,11 @@
 
 #include <algorithm>
 #include <cstdlib>
-#include <fstream>
 #include <sstream>
 
+#include "core/error.hpp"
 #include "core/fs.hpp"
+#include "core/run_dir.hpp"
 
 extern char** environ;
 
@@ -47,12 +48,13 @@ bool plot_metrics(const std::filesystem::path& metrics_csv, const std::filesyste
   }
   // Columns are addressed by number: gnuplot connects lines across 'missing' (nan) cells only
   // for plain column numbers, and iterations without a finished episode log nan.
-  std::ifstream csv(metrics_csv);
-  std::string header_line;
-  std::getline(csv, header_line);
   std::vector<std::string> header;
-  std::stringstream cells(header_line);
-  for (std::string cell; std::getline(cells, cell, ',');) header.push_back(cell);
+  try {
+    header = read_metrics(metrics_csv).columns;
+  } catch (const InputError& bad) {
+    error = bad.what();
+    return false;
+  }
   std::vector<std::size_t> numbers;
   for (const std::string& column : columns) {
     const auto found = std::find(header.begin(), header.end(), column);
@@ -94,10 +96,13 @@ bool plot_metrics(const std::filesystem::path& metrics_csv, const std::filesyste
   int status = 0;
   const bool ran = spawned == 0 && waitpid(pid, &status, 0) == pid && WIFEXITED(status) && WEXITSTATUS(status) == 0;
   if (!ran) {
-    std::ifstream log(log_path);
-    std::ostringstream text;
-    text << log.rdbuf();
-    error = "gnuplot failed: " + text.str();
+    std::string text;
+    try {
+      text = read_file(log_path, 1 << 16);
+    } catch (const InputError& unreadable) {
+      text = unreadable.what();
+    }
+    error = "gnuplot failed: " + text;
   }
   std::error_code ignored;
   std::filesystem::remove(script_path, ignored);

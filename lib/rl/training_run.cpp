@@ -1,7 +1,7 @@
 #include "rl/training_run.hpp"
 
-#include <chrono>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 
 #include "core/log.hpp"
