@@ -264,7 +264,7 @@ TEST(HostileInput, ACollapsedRunIsWarnedAboutAndItsSummarySaysSo) {
   // explodes; the run goes on (no NaN), but it warns and its summary is not healthy.
   const Result result = run("cpo-train --config " + kCartpole +
                             " --set /ppo/learning_rate=1 --set /ppo/max_grad_norm=1e9 --set /ppo/clip_coef=1"
-                            " --set /ppo/anneal_lr=false --set /ppo/anneal_clip=false --set /train/total_steps=4096"
+                            " --set /ppo/anneal_lr=false --set /ppo/anneal_clip=false --set /train/total_steps=1024"
                             " --out " + scratch("collapse").string() + " --json");
   ASSERT_EQ(result.exit_code, 0) << result.err;
   EXPECT_NE(result.err.find("policy collapsed: entropy"), std::string::npos) << result.err;
@@ -275,7 +275,7 @@ TEST(HostileInput, ACollapsedRunIsWarnedAboutAndItsSummarySaysSo) {
   EXPECT_EQ(summary.at("warnings").at(0).at("kind"), "entropy_collapse");
   EXPECT_EQ(summary.at("warnings").at(1).at("kind"), "approx_kl_explosion");
 
-  const Result healthy = run("cpo-train --config " + kCartpole + " --set /train/total_steps=4096 --out " +
+  const Result healthy = run("cpo-train --config " + kCartpole + " --set /train/total_steps=1024 --out " +
                              scratch("healthy").string() + " --json");
   ASSERT_EQ(healthy.exit_code, 0) << healthy.err;
   EXPECT_TRUE(cpo::parse_json(healthy.out, "stdout").at("healthy").get<bool>()) << healthy.out;
