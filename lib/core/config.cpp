@@ -492,6 +492,14 @@ std::pair<std::string, json> parse_override(std::string_view argument, const Con
     }
   }
   if (key != nullptr) value = check_config_value(*key, value, source);
+  if (value.is_string()) {
+    // A bare word skipped the parser's UTF-8 check; the resolved config must be writable JSON.
+    try {
+      (void)value.dump();
+    } catch (const json::type_error&) {
+      throw InputError(source, pointer, "text in UTF-8 (the value has an invalid byte sequence)");
+    }
+  }
   return {pointer, value};
 }
 

@@ -186,7 +186,8 @@ std::string format_number(double value) {
 
 std::string describe_json(const json& value) {
   constexpr std::size_t max_length = 60;
-  std::string text = value.dump();
+  // Strings from the command line were never UTF-8-checked by a parser: replace, never throw.
+  std::string text = value.dump(-1, ' ', false, json::error_handler_t::replace);
   if (text.size() > max_length) text = text.substr(0, max_length - 3) + "...";
   if (value.is_object()) return "an object " + text;
   if (value.is_array()) return "an array " + text;

@@ -95,6 +95,12 @@ TEST(InputLimits, OverridesNameTheFlagForEveryRefusal) {
   EXPECT_EQ(name.file(), "--set /env/name=5");
   EXPECT_EQ(name.location(), "/env/name");
   EXPECT_EQ(parse_override("/env/name=b", schema).second, "b");
+  // Found by fuzz_config: a bare word with invalid UTF-8 made the error message itself throw.
+  for (const char* argument : {"/ppo/clip_coef=\xff", "/env/name=\xc3", "/env/options/x=\xfe"}) {
+    const InputError utf8 = error_of([&] { parse_override(argument, schema); });
+    EXPECT_EQ(utf8.file(), std::string("--set ") + argument);
+  }
+  EXPECT_NE(describe_json(json(std::string("\xff"))).find("\xef\xbf\xbd"), std::string::npos);  // U+FFFD
   // The validator also runs on the file.
   EXPECT_EQ(error_of([&] { schema.resolve(json{{"env", {{"name", "c"}}}}, "c.json"); }).location(), "/env/name");
 }
