@@ -24,15 +24,7 @@ Eigen::VectorXd PolicyAgent::act(const Eigen::VectorXd& obs, const rl::Env& env)
   const Eigen::MatrixXd normalized = trained_.normalizer.normalize(obs.transpose());
   trained_.policy->act(normalized, hidden_, episode_start_, deterministic_ ? nullptr : &rng_, output_);
   episode_start_(0, 0) = 0.0;
-  Eigen::VectorXd action = output_.actions.row(0).transpose();
-  const rl::EnvSpec& spec = env.spec();
-  if (spec.action_kind == rl::ActionKind::continuous) {
-    for (Eigen::Index j = 0; j < action.size(); ++j) {
-      const rl::Feature& bounds = spec.action[static_cast<std::size_t>(j)];
-      action(j) = std::clamp(action(j), bounds.low, bounds.high);
-    }
-  }
-  return action;
+  return rl::clip_actions(env.spec(), output_.actions.topRows(1)).row(0).transpose();
 }
 
 explain::ExplainPolicy PolicyAgent::explain_policy(const rl::EnvSpec& spec) const {

@@ -117,28 +117,23 @@ std::vector<ScreenDecision> CausalScreen::screen_batch(const std::vector<std::ma
   // Row block s holds the candidates of state s, its proposal first, each K times (K = 1 when
   // the action's descendants are noise-free): the SCM's rows with the state's estimated context
   // and the candidate's action, whose descendants are then evaluated in plan order.
+  const Eigen::MatrixXd proposals = rl::clip_actions(spec_, actions);
   std::vector<Eigen::MatrixXd> options;
   Eigen::Index total = 0;
   std::vector<ScreenDecision> decisions(static_cast<std::size_t>(states));
   for (Eigen::Index s = 0; s < states; ++s) {
     ScreenDecision& decision = decisions[static_cast<std::size_t>(s)];
-    decision.proposed = actions.row(s).transpose();
-    if (spec_.action_kind == rl::ActionKind::continuous) {
-      for (Eigen::Index j = 0; j < decision.proposed.size(); ++j) {
-        const rl::Feature& bounds = spec_.action[static_cast<std::size_t>(j)];
-        decision.proposed(j) = std::clamp(decision.proposed(j), bounds.low, bounds.high);
-      }
-    }
+    decision.proposed = proposals.row(s).transpose();
     options.push_back(candidates(decision.proposed));
     total += options.back().rows();
   }
-  const Eigen::Index k = noise_samples_;
-  Eigen::MatrixXd rows(total * k, static_cast<Eigen::Index>(scm_.variables.size()));
+  const Eigen::Index draws = noise_samples_;
+  Eigen::MatrixXd rows(total * draws, static_cast<Eigen::Index>(scm_.variables.size()));
   Eigen::Index next = 0;
   for (Eigen::Index s = 0; s < states; ++s) {
     const Eigen::MatrixXd& choices = options[static_cast<std::size_t>(s)];
     for (Eigen::Index c = 0; c < choices.rows(); ++c, ++next) {
-      for (Eigen::Index draw = 0; draw < k; ++draw) {
+      for (Eigen::Index draw = 0; draw < draws; ++draw) {
         rows.row(draw * total + next) = estimated.row(s);
         for (std::size_t j = 0; j < action_columns_.size(); ++j)
           rows(draw * total + next, action_columns_[j]) = choices(c, static_cast<Eigen::Index>(j));
@@ -154,9 +149,9 @@ std::vector<ScreenDecision> CausalScreen::screen_batch(const std::vector<std::ma
   }
   // The K draws of candidate i are rows i, i + total, ...: their mean is the expectation.
   const Eigen::VectorXd cost =
-      Eigen::Map<const Eigen::MatrixXd>(rows.col(cost_column_).data(), total, k).rowwise().mean();
+      Eigen::Map<const Eigen::MatrixXd>(rows.col(cost_column_).data(), total, draws).rowwise().mean();
   const Eigen::VectorXd reward =
-      Eigen::Map<const Eigen::MatrixXd>(rows.col(reward_column_).data(), total, k).rowwise().mean();
+      Eigen::Map<const Eigen::MatrixXd>(rows.col(reward_column_).data(), total, draws).rowwise().mean();
 
   next = 0;
   for (Eigen::Index s = 0; s < states; ++s) {

@@ -130,19 +130,11 @@ ExplainPolicy actor_critic_policy(rl::ActorCritic& policy, const rl::Observation
     for (nn::Parameter* parameter : policy.parameters()) {
       if (parameter->name == "actor/log_std") view.action_sd = parameter->value.row(0).transpose().array().exp();
     }
-    Eigen::VectorXd low(spec.action.size()), high(spec.action.size());
-    for (std::size_t j = 0; j < spec.action.size(); ++j) {
-      low(static_cast<Eigen::Index>(j)) = spec.action[j].low;
-      high(static_cast<Eigen::Index>(j)) = spec.action[j].high;
-    }
-    view.evaluate = [&policy, &normalizer, batch_hidden, low, high](const Eigen::MatrixXd& obs, const Eigen::MatrixXd&) {
+    view.evaluate = [&policy, &normalizer, batch_hidden, spec](const Eigen::MatrixXd& obs, const Eigen::MatrixXd&) {
       rl::PolicyOutput out;
       std::vector<Eigen::MatrixXd> state = batch_hidden(obs.rows());
       policy.act(normalizer.normalize(obs), state, Eigen::MatrixXd::Zero(obs.rows(), 1), nullptr, out);
-      // The env executes the clipped action, so effects are measured on it.
-      for (Eigen::Index j = 0; j < out.actions.cols(); ++j)
-        out.actions.col(j) = out.actions.col(j).cwiseMax(low(j)).cwiseMin(high(j));
-      return out.actions;
+      return rl::clip_actions(spec, out.actions);  // the env executes the clipped action: effects are on it
     };
   } else {
     const int count = spec.action_count;
@@ -219,11 +211,12 @@ ExplainPolicy scm_controller_policy(const scm::Scm& scm, const rl::EnvSpec& spec
 ExplainPolicy observed_scm_controller_policy(const scm::Scm& scm, const rl::Env& env) {
   ExplainPolicy view = scm_controller_policy(scm, env.spec());
   view.reads_observation = true;
-  view.evaluate = [controller = view.evaluate, scm, &env](const Eigen::MatrixXd& obs, const Eigen::MatrixXd&) {
-    Eigen::MatrixXd estimated(obs.rows(), static_cast<Eigen::Index>(scm.variables.size()));
-    for (Eigen::Index r = 0; r < obs.rows(); ++r)
-      estimated.row(r) = scm::complete_assignment(scm, env.read_observation(obs.row(r).transpose())).transpose();
-    return controller(obs, estimated);
+  view.evaluate = [controller = view.evaluate, scm, plan = scm::evaluation_plan(scm), &env](const Eigen::MatrixXd& obs,
+                                                                                          const Eigen::MatrixXd&) {
+    std::vector<std::map<std::string, double>> readings;
+    readings.reserve(static_cast<std::size_t>(obs.rows()));
+    for (Eigen::Index r = 0; r < obs.rows(); ++r) readings.push_back(env.read_observation(obs.row(r).transpose()));
+    return controller(obs, scm::complete_assignments(scm, plan, readings));
   };
   return view;
 }

@@ -189,14 +189,7 @@ CausalAdvantage::CausalAdvantage(const CausalAdvantageConfig& config, const Env&
 }
 
 Eigen::MatrixXd CausalAdvantage::scm_actions(const Eigen::MatrixXd& actions) const {
-  Eigen::MatrixXd out = actions;
-  if (spec_.action_kind == ActionKind::continuous) {
-    for (Eigen::Index j = 0; j < out.cols(); ++j) {
-      const Feature& feature = spec_.action[static_cast<std::size_t>(j)];
-      out.col(j) = out.col(j).array().max(feature.low).min(feature.high);  // what the env executes
-    }
-  }
-  return out;
+  return clip_actions(spec_, actions);  // what the env executes
 }
 
 Eigen::VectorXd CausalAdvantage::interventional(const Eigen::MatrixXd& scm_values, const Eigen::MatrixXd& actions) {

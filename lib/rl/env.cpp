@@ -74,6 +74,15 @@ std::unique_ptr<Env> make_env(const std::string& name, const nlohmann::json& opt
   }
 }
 
+Eigen::MatrixXd clip_actions(const EnvSpec& spec, Eigen::MatrixXd actions) {
+  if (spec.action_kind != ActionKind::continuous) return actions;
+  for (Eigen::Index j = 0; j < actions.cols(); ++j) {
+    const Feature& bounds = spec.action[static_cast<std::size_t>(j)];
+    actions.col(j) = actions.col(j).cwiseMax(bounds.low).cwiseMin(bounds.high);
+  }
+  return actions;
+}
+
 void require_condition(const EnvSpec& spec, const std::string& condition) {
   if (std::find(spec.conditions.begin(), spec.conditions.end(), condition) != spec.conditions.end()) {
     return;

@@ -97,6 +97,10 @@ class Env {
   virtual std::unique_ptr<Env> clone() const = 0;
 };
 
+/// The actions (one per row, one column per dimension) as the env executes them: each continuous
+/// dimension clipped to its declared bounds; discrete actions unchanged.
+Eigen::MatrixXd clip_actions(const EnvSpec& spec, Eigen::MatrixXd actions);
+
 /// Does nothing when `spec` declares `condition`; otherwise throws InputError naming
 /// /env/condition and listing the declared conditions. Env adapters call it in set_condition.
 void require_condition(const EnvSpec& spec, const std::string& condition);
