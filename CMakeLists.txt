@@ -34,8 +34,24 @@ if(CPO_WITH_LCM AND NOT (LCM_FOUND AND LCM_GEN))
   message(FATAL_ERROR "CPO_WITH_LCM=ON but liblcm-dev (pkg-config lcm) or lcm-gen (liblcm-bin) is missing")
 endif()
 
+# Eigen's products and vectorized functions are most of training's time; compiled for the
+# machine's own vector units (AVX2/AVX-512 + FMA here) they run ~4x faster than at the SSE2
+# baseline (issue 13). Applied to every target, so each Eigen instantiation is compiled one way.
+# -ffp-contract=off keeps scalar code (env physics, statistics) free of compiler-made FMAs, so it
+# computes what it did at the baseline; only Eigen's explicitly vectorized kernels change.
+# Turn off for binaries that must run on another CPU.
+option(CPO_NATIVE "Compile for this machine's CPU (-march=native)" ON)
+if(CPO_NATIVE)
+  add_compile_options(-march=native -ffp-contract=off)
+endif()
+
 add_library(cpo_warnings INTERFACE)
 target_compile_options(cpo_warnings INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${CPO_WERROR}>:-Werror>)
+if(CPO_NATIVE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  # GCC 12 flags Eigen's AVX-512 packets (_mm512_undefined_pd in its own avx512fintrin.h) as
+  # (maybe-)uninitialized, a false positive fixed in GCC 13 (GCC bug 105593).
+  target_compile_options(cpo_warnings INTERFACE -Wno-uninitialized -Wno-maybe-uninitialized)
+endif()
 
 include(cmake/CpoModules.cmake)
 
