@@ -28,9 +28,18 @@ void Adam::step(std::span<Parameter* const> params) {
     Matrix& v = second_moment[k];
     if (p.grad.rows() != m.rows() || p.grad.cols() != m.cols() || p.value.size() != m.size())
       throw std::invalid_argument("cpo::nn::Adam::step: gradient of " + p.name + " has the wrong shape");
-    m = def.beta1 * m + (1.0 - def.beta1) * p.grad;
-    v = def.beta2 * v + (1.0 - def.beta2) * p.grad.cwiseAbs2();
-    p.value.array() -= step_size * m.array() / (v.array().sqrt() / sqrt_bias_correction2 + def.eps);
+    // One pass over the four arrays (three Eigen statements made three): the same operations
+    // per element in the same order, so the same values (the build contracts no FMAs).
+    const double b1 = def.beta1, b2 = def.beta2, c1 = 1.0 - def.beta1, c2 = 1.0 - def.beta2, eps = def.eps;
+    const double* g = p.grad.data();
+    double* mp = m.data();
+    double* vp = v.data();
+    double* x = p.value.data();
+    for (Index i = 0, n = m.size(); i < n; ++i) {
+      mp[i] = b1 * mp[i] + c1 * g[i];
+      vp[i] = b2 * vp[i] + c2 * (g[i] * g[i]);
+      x[i] -= step_size * mp[i] / (std::sqrt(vp[i]) / sqrt_bias_correction2 + eps);
+    }
   }
 }
 
