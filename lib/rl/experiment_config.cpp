@@ -58,6 +58,9 @@ void declare_ppo_experiment(ConfigSchema& schema) {
   schema.integer("/policy/gru_units", policy.gru_units, "GRU hidden units per layer (gru) (units)").in(1, 4096);
   schema.integer("/policy/seq_len", ppo.seq_len, "BPTT chunk length, divides /ppo/num_steps (gru) (steps)")
       .in(1, 1 << 20);
+  schema.choice("/policy/precision", {"float32", "float64"}, "float32",
+                "arithmetic of the MLP networks' training passes: float32 (fused, outside the tape) or float64 "
+                "(the tape); acting, Adam and checkpoints stay double; a gru policy trains in float64");
   schema.number("/policy/init_log_std", policy.init_log_std, "initial log std of Gaussian actions (log units)")
       .in(-10, 5);
 
@@ -157,6 +160,8 @@ ExperimentConfig parse_experiment(const json& resolved, const std::string& file)
   policy.gru_layers = json_at<int>(resolved, "/policy/gru_layers", file);
   policy.gru_units = json_at<Eigen::Index>(resolved, "/policy/gru_units", file);
   policy.init_log_std = json_at<double>(resolved, "/policy/init_log_std", file);
+  policy.precision =
+      json_at<std::string>(resolved, "/policy/precision", file) == "float64" ? Precision::float64 : Precision::float32;
 
   config.eval.episodes = json_at<int>(resolved, "/eval/episodes", file);
   config.eval.deterministic = json_at<bool>(resolved, "/eval/deterministic", file);

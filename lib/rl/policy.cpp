@@ -69,10 +69,8 @@ Eigen::MatrixXd ActorCritic::value(const Eigen::MatrixXd& obs, const std::vector
   return critic_.infer(features, critic_workspace_);
 }
 
-PolicyEvaluation ActorCritic::heads(nn::Tape& tape, nn::Var actor_features, nn::Var critic_features,
-                                    const Eigen::MatrixXd& actions) {
-  const nn::Var head = actor_.forward(tape, actor_features);
-  PolicyEvaluation result;
+void ActorCritic::distribution_terms(nn::Tape& tape, nn::Var head, const Eigen::MatrixXd& actions,
+                                     PolicyEvaluation& result) {
   if (action_kind_ == ActionKind::discrete) {
     const nn::Categorical distribution(head);
     result.log_probs = distribution.log_prob(actions);
@@ -82,14 +80,45 @@ PolicyEvaluation ActorCritic::heads(nn::Tape& tape, nn::Var actor_features, nn::
     result.log_probs = distribution.log_prob(actions);
     result.entropy = distribution.entropy();
   }
+}
+
+PolicyEvaluation ActorCritic::heads(nn::Tape& tape, nn::Var actor_features, nn::Var critic_features,
+                                    const Eigen::MatrixXd& actions) {
+  PolicyEvaluation result;
+  distribution_terms(tape, actor_.forward(tape, actor_features), actions, result);
   result.values = critic_.forward(tape, critic_features);
   return result;
 }
 
 PolicyEvaluation ActorCritic::evaluate(nn::Tape& tape, const Eigen::MatrixXd& obs, const Eigen::MatrixXd& actions) {
   if (recurrent()) throw std::logic_error("ActorCritic::evaluate: a recurrent policy needs evaluate_sequences");
-  const nn::Var x = tape.constant(obs);
-  return heads(tape, x, x, actions);
+  fused_pending_ = false;
+  if (def_.precision == Precision::float64) {
+    const nn::Var x = tape.constant(obs);
+    return heads(tape, x, x, actions);
+  }
+  // The parameters change after every optimizer step: convert them for this pass.
+  fused_actor_.load(actor_);
+  fused_critic_.load(critic_);
+  obs_float_ = obs.cast<float>();
+  actor_output_.value = fused_actor_.forward(obs_float_).cast<double>();
+  critic_output_.value = fused_critic_.forward(obs_float_).cast<double>();
+  actor_output_.grad.setZero(actor_output_.value.rows(), actor_output_.value.cols());
+  critic_output_.grad.setZero(critic_output_.value.rows(), critic_output_.value.cols());
+  PolicyEvaluation result;
+  distribution_terms(tape, tape.parameter(actor_output_), actions, result);
+  result.values = tape.parameter(critic_output_);
+  fused_pending_ = true;
+  return result;
+}
+
+void ActorCritic::finish_backward() {
+  if (!fused_pending_) return;
+  fused_pending_ = false;
+  d_output_float_ = actor_output_.grad.cast<float>();
+  fused_actor_.backward(d_output_float_, actor_);
+  d_output_float_ = critic_output_.grad.cast<float>();
+  fused_critic_.backward(d_output_float_, critic_);
 }
 
 PolicyEvaluation ActorCritic::evaluate_sequences(nn::Tape& tape, const std::vector<Eigen::MatrixXd>& obs,

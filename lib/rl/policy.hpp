@@ -9,12 +9,19 @@
 
 #include "core/rng.hpp"
 #include "nn/distributions.hpp"
+#include "nn/fused_mlp.hpp"
 #include "nn/layers.hpp"
 #include "rl/env.hpp"
 
 namespace cpo::rl {
 
 enum class PolicyKind { mlp, gru };
+
+/// The arithmetic of an MLP policy's training passes (evaluate()). float32: actor and critic run
+/// as nn::FusedMLP<float> outside the tape (one product per layer and direction; the issue 13
+/// speed-up); float64: every operation on the double tape (the reference). Acting, the
+/// optimizer and checkpoints are double either way; a GRU policy always trains on the tape.
+enum class Precision { float32, float64 };
 
 struct PolicyDef {
   PolicyKind kind = PolicyKind::mlp;
@@ -24,6 +31,7 @@ struct PolicyDef {
   int gru_layers = 1;
   Eigen::Index gru_units = 64;
   double init_log_std = 0.0;  ///< initial log σ of the Gaussian (continuous actions)
+  Precision precision = Precision::float32;
 };
 
 /// One forward pass over a batch: what acting needs.
@@ -60,8 +68,13 @@ class ActorCritic {
   /// V(obs) without changing `hidden` (recurrent: one step on a copy, no reset) -> B x 1.
   Eigen::MatrixXd value(const Eigen::MatrixXd& obs, const std::vector<Eigen::MatrixXd>& hidden);
 
-  /// MLP: records log π(actions|obs), entropy and V(obs) for M samples on `tape`.
+  /// MLP: records log π(actions|obs), entropy and V(obs) for M samples on `tape`. With
+  /// Precision::float32 the networks run outside the tape (their outputs are leaves of it):
+  /// after `tape.backward(loss)`, call finish_backward() to carry the gradient into parameters().
   PolicyEvaluation evaluate(nn::Tape& tape, const Eigen::MatrixXd& obs, const Eigen::MatrixXd& actions);
+  /// Completes the backward pass of the last evaluate() whose networks ran outside the tape
+  /// (adds their parameter gradients); does nothing otherwise.
+  void finish_backward();
   /// GRU: B sequences of T steps (BPTT). obs[t] is B x obs, initial_hidden one B x H matrix per
   /// layer, resets[t] the B x 1 episode-start mask; actions is T·B x action_size with row
   /// t·B + b. The results are T·B x 1 in the same row order.
@@ -77,6 +90,8 @@ class ActorCritic {
   PolicyEvaluation heads(nn::Tape& tape, nn::Var actor_features, nn::Var critic_features,
                          const Eigen::MatrixXd& actions);
   void distribution_outputs(const Eigen::MatrixXd& head, Rng* rng, PolicyOutput& out) const;
+  /// The action distribution's log-probs and entropy of `head` (the actor's output) on the tape.
+  void distribution_terms(nn::Tape& tape, nn::Var head, const Eigen::MatrixXd& actions, PolicyEvaluation& result);
 
   PolicyDef def_;
   ActionKind action_kind_;
@@ -84,6 +99,11 @@ class ActorCritic {
   nn::MLP actor_, critic_;
   nn::Parameter log_std_;  ///< 1 x d (continuous only)
   nn::Workspace actor_workspace_, critic_workspace_, trunk_workspace_;
+  // Precision::float32 training: the networks in float, their outputs as tape leaves.
+  nn::FusedMLP<float> fused_actor_, fused_critic_;
+  Eigen::MatrixXf obs_float_, d_output_float_;
+  nn::Parameter actor_output_, critic_output_;  ///< value: the network's output; grad: d loss / d output
+  bool fused_pending_ = false;                  ///< evaluate() ran fused; finish_backward() is due
 };
 
 }  // namespace cpo::rl

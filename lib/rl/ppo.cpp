@@ -282,6 +282,7 @@ void PpoTrainer::backward_shard(GradientShard& shard, double weight, const PpoCo
                          : policy.evaluate(shard.tape, data.obs, data.actions);
   shard.loss = ppo_loss(shard.tape, evaluation, data.targets, shard_config);
   shard.tape.backward(shard.loss.loss * weight);
+  policy.finish_backward();
 }
 
 MetricsRow PpoTrainer::update(double learning_rate, double clip_coef) {

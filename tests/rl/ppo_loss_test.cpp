@@ -108,3 +108,66 @@ TEST(PpoLoss, WithoutNormalizationOrClippingIsTheVanillaObjective) {
 
 }  // namespace
 }  // namespace cpo::rl
+
+namespace cpo::rl {
+namespace {
+
+// The float32 training pass (networks outside the tape) gives the float64 tape's PPO gradient
+// within float precision, for both action kinds, and a fixed result per input.
+class PrecisionTest : public ::testing::TestWithParam<ActionKind> {};
+
+TEST_P(PrecisionTest, Float32GradientMatchesTheFloat64Tape) {
+  EnvSpec spec;
+  spec.name = "test";
+  for (int i = 0; i < 5; ++i) spec.observation.push_back({"o" + std::to_string(i), -1.0, 1.0, ""});
+  spec.action_kind = GetParam();
+  spec.action = {{"a0", -1.0, 1.0, ""}, {"a1", -1.0, 1.0, ""}};
+  if (GetParam() == ActionKind::discrete) {
+    spec.action = {{"a", 0.0, 3.0, ""}};
+    spec.action_count = 4;
+  }
+  PolicyDef def;
+  def.hidden = {32, 32};
+  def.init_log_std = -0.3;
+  Rng rng_obs(11);
+  const Eigen::Index m = 48;
+  Matrix obs(m, 5), actions(m, static_cast<Eigen::Index>(spec.action.size()));
+  for (Eigen::Index k = 0; k < obs.size(); ++k) obs.data()[k] = rng_obs.normal();
+  for (Eigen::Index k = 0; k < actions.size(); ++k)
+    actions.data()[k] = GetParam() == ActionKind::discrete ? static_cast<double>(rng_obs.below(4)) : rng_obs.normal();
+  MinibatchTargets targets;
+  targets.old_log_probs = Matrix::Constant(m, 1, GetParam() == ActionKind::discrete ? -1.4 : -2.0);
+  targets.advantages = Matrix::Random(m, 1);
+  targets.returns = Matrix::Random(m, 1);
+  targets.old_values = Matrix::Random(m, 1) * 0.1;
+  PpoConfig config;
+
+  auto gradients = [&](Precision precision) {
+    def.precision = precision;
+    Rng init(21);
+    ActorCritic policy(def, spec, init);
+    std::vector<nn::Parameter*> params = policy.parameters();
+    nn::zero_grad(params);
+    nn::Tape tape;
+    const PpoLoss loss = ppo_loss(tape, policy.evaluate(tape, obs, actions), targets, config);
+    tape.backward(loss.loss);
+    policy.finish_backward();
+    std::vector<Matrix> grads;
+    for (nn::Parameter* p : params) grads.push_back(p->grad);
+    grads.push_back(Matrix::Constant(1, 1, loss.loss.item()));
+    return grads;
+  };
+  const std::vector<Matrix> reference = gradients(Precision::float64);
+  const std::vector<Matrix> fast = gradients(Precision::float32);
+  ASSERT_EQ(fast.size(), reference.size());
+  for (std::size_t k = 0; k < fast.size(); ++k) {
+    EXPECT_LT((fast[k] - reference[k]).norm(), 1e-4 * reference[k].norm() + 1e-9) << "parameter " << k;
+  }
+  const std::vector<Matrix> again = gradients(Precision::float32);
+  for (std::size_t k = 0; k < fast.size(); ++k) EXPECT_EQ(fast[k], again[k]) << "parameter " << k;
+}
+
+INSTANTIATE_TEST_SUITE_P(ActionKinds, PrecisionTest, ::testing::Values(ActionKind::discrete, ActionKind::continuous));
+
+}  // namespace
+}  // namespace cpo::rl
