@@ -5,6 +5,12 @@
 #   Pendulum-v1: 5 seeds x 300k steps, deterministic eval over 100 episodes, goal >= -250 each
 #   Throughput on 2 threads for both (goal >= 20000 steps/s on CartPole), and the GRU configs'.
 # Usage: scripts/bench_ppo.sh [--quick]   (--quick: 2 seeds, 20 eval episodes, short GRU runs)
+#        scripts/bench_ppo.sh --driving-loop   issue 13 goal 3: bench_driving_ppo_loop on configs/driving_ppo.json,
+#          the whole training loop vs env stepping + inference alone, one thread, side by side (goal ratio <= 3)
+#        scripts/bench_ppo.sh --cartpole-peer  issue 13 goal 2: configs/cartpole_ppo_peer.json (the PyTorch
+#          peer's hyper-parameters, 20 epochs), 100k steps on 2 threads x 5 seeds: wall seconds (goal <= 1.5 s)
+#          and the deterministic return over 100 episodes (goal >= 475)
+#        scripts/bench_ppo.sh --gru            issue 13 goal 4: configs/paper_gru_ppo.json throughput, 2 threads
 # Env: CPO_BUILD_DIR (default build), BENCH_OUT (default runs/bench_ppo-<UTC time>), BENCH_THREADS (2).
 # Exit status: 0 when every goal is met, 1 otherwise.
 set -euo pipefail
@@ -16,7 +22,42 @@ seeds=(1 2 3 4 5)
 episodes=100
 gru_steps=20480
 paper_steps=8192
-if [[ "${1:-}" == "--quick" ]]; then
+mode="${1:-}"
+if [[ "$mode" == "--driving-loop" ]]; then
+  "${CPO_BUILD_DIR:-$root/build}/bin/bench_driving_ppo_loop" --benchmark_counters_tabular=true
+  exit $?
+fi
+if [[ "$mode" == "--cartpole-peer" || "$mode" == "--gru" ]]; then
+  mkdir -p "$out"
+  if [[ "$mode" == "--gru" ]]; then
+    "$bin/cpo-train" --config "$root/configs/paper_gru_ppo.json" --threads "$threads" --set "/train/total_steps=$paper_steps" \
+      --out "$out/paper_gru" --json --log-level warn >"$out/paper_gru.train.json"
+    python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print('paper_gru_ppo: %d steps, %.0f env steps/s' % (d['global_step'], d['sps']))" \
+      "$out/paper_gru.train.json"
+    exit 0
+  fi
+  fail=0
+  for seed in 1 2 3 4 5; do
+    run="$out/cartpole_peer-seed$seed"
+    start=$(date +%s.%N)
+    "$bin/cpo-train" --config "$root/configs/cartpole_ppo_peer.json" --seed "$seed" --threads "$threads" --out "$run" \
+      --json --log-level warn >"$run.train.json"
+    end=$(date +%s.%N)
+    "$bin/cpo-eval" --run "$run" --episodes 100 --deterministic --json --log-level warn >"$run.eval.json"
+    line="$(python3 -c "
+import json,sys
+t=json.load(open(sys.argv[1])); e=json.load(open(sys.argv[2])); wall=float(sys.argv[4])-float(sys.argv[3])
+ok = wall <= 1.5 and e['return']['mean'] >= 475
+print('cartpole_peer seed %s: %.2f s wall (process), %.0f env steps/s (loop), return %.1f  %s' % (sys.argv[5], wall, t['sps'], e['return']['mean'], 'met' if ok else 'MISSED'))
+" "$run.train.json" "$run.eval.json" "$start" "$end" "$seed")"
+    echo "$line"
+    [[ "$line" == *MISSED* ]] && fail=$((fail + 1))
+  done
+  echo "goals missed: $fail"
+  [[ $fail -eq 0 ]]
+  exit $?
+fi
+if [[ "$mode" == "--quick" ]]; then
   seeds=(1 2)
   episodes=20
   gru_steps=4096
