@@ -246,7 +246,7 @@ TEST(Cfs, FogOnlyPolicyScoresLowAndAPedestrianReaderHigh) {
   const auto worst = std::max_element(reader_report.cfs.contributions.begin(), reader_report.cfs.contributions.end(),
                                       [](const auto& a, const auto& b) { return a.cfs_loss < b.cfs_loss; });
   EXPECT_EQ(worst->variable, "detected");
-  EXPECT_EQ(worst->truth_mass, 0.0);
+  EXPECT_NEAR(worst->truth_mass, 0.0, 1e-12);  // exact in real arithmetic; vector reductions leave ~1e-17
 }
 
 TEST(Cfs, HandComputedScoreAndContributions) {
