@@ -289,3 +289,21 @@ std::uint64_t read_unsigned(const json& value, std::uint64_t max, const std::str
 
 }  // namespace json_detail
 }  // namespace cpo
+
+namespace cpo {
+
+json rng_to_json(const Rng& rng) {
+  const Rng::State state = rng.state();
+  return {{"s", state.s}, {"spare", state.spare}, {"has_spare", state.has_spare}};
+}
+
+Rng rng_from_json(const json& root, const std::string& pointer, const std::string& file) {
+  const auto s = json_at<std::vector<std::uint64_t>>(root, pointer + "/s", file);
+  if (s.size() != 4) throw InputError(file, pointer + "/s", "4 words of RNG state");
+  Rng rng;
+  rng.set_state({{s[0], s[1], s[2], s[3]}, json_at<double>(root, pointer + "/spare", file),
+                 json_at<bool>(root, pointer + "/has_spare", file)});
+  return rng;
+}
+
+}  // namespace cpo

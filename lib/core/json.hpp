@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "core/error.hpp"
+#include "core/rng.hpp"
 
 namespace cpo {
 
@@ -175,5 +176,11 @@ T json_at_or(const json& root, std::string_view pointer, T fallback, const std::
   if (value == nullptr) return fallback;
   return json_detail::Reader<T>::read(*value, file, pointer);
 }
+
+/// An RNG's full state as JSON ({"s": [4 words], "spare": x, "has_spare": b}), for checkpoints.
+json rng_to_json(const Rng& rng);
+/// The RNG whose state rng_to_json wrote at `pointer` of `root`; InputError(file, pointer/...)
+/// when it is missing or malformed.
+Rng rng_from_json(const json& root, const std::string& pointer, const std::string& file);
 
 }  // namespace cpo

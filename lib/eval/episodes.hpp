@@ -13,7 +13,7 @@
 #include "explain/causal_screen.hpp"
 #include "explain/explainer.hpp"
 #include "rl/env.hpp"
-#include "rl/ppo.hpp"
+#include "rl/trained_policy.hpp"
 
 namespace cpo::eval {
 

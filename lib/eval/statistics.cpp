@@ -242,8 +242,8 @@ double student_t_upper_tail(double t, double df) {
   // expansion P(T > t) = Q(t) + φ(t)(t³ + t)/(4 df) + O(df^-2) is exact in double precision.
   constexpr double kLargeDf = 1e7;
   if (df > kLargeDf) {
-    const double density = std::exp(-0.5 * t * t) / std::sqrt(2.0 * std::numbers::pi);
-    return 0.5 * std::erfc(t / std::numbers::sqrt2) + density * (t * t * t + t) / (4.0 * df);
+    const double density = normal_pdf(t);
+    return normal_cdf(-t) + density * (t * t * t + t) / (4.0 * df);
   }
   const double r = t / std::sqrt(df);
   const double x = 1.0 / (1.0 + r * r);
@@ -262,8 +262,6 @@ BetaTails f_tails(double f, double df1, double df2) {
 
 // ---- studentized range -------------------------------------------------------------------
 
-double normal_upper_tail(double z) { return 0.5 * std::erfc(z / std::numbers::sqrt2); }
-
 // P(range of `groups` standard normals <= w) = k ∫ φ(z) [Φ(z + w) - Φ(z)]^(k-1) dz, z being
 // the smallest of them. Outside |z| < 8.5 the density is below 1e-16, so that is the range.
 double range_cdf_known_variance(double w, std::size_t groups) {
@@ -271,9 +269,9 @@ double range_cdf_known_variance(double w, std::size_t groups) {
   const double k = static_cast<double>(groups);
   const auto integrand = [w, k](double z) {
     // Differences of upper tails for z >= 0 avoid cancelling two numbers close to 1.
-    const double inside = z >= 0.0 ? normal_upper_tail(z) - normal_upper_tail(z + w)
-                                   : normal_upper_tail(-z - w) - normal_upper_tail(-z);
-    const double density = std::exp(-0.5 * z * z) / std::sqrt(2.0 * std::numbers::pi);
+    const double inside = z >= 0.0 ? normal_cdf(-z) - normal_cdf(-(z + w))
+                                   : normal_cdf(z + w) - normal_cdf(z);
+    const double density = normal_pdf(z);
     return density * std::pow(inside, k - 1.0);
   };
   return std::clamp(k * integrate(integrand, -8.5, 8.5, 1e-12, 4), 0.0, 1.0);
@@ -294,25 +292,6 @@ Summary summarize(std::span<const double> values) {
   const double half_width = m.n == 1 ? 0.0 : student_t_quantile(0.975, static_cast<double>(m.n - 1)) * summary.sem;
   summary.ci95 = {summary.mean - half_width, summary.mean + half_width};
   return summary;
-}
-
-double percentile(std::span<const double> values, double percent) {
-  require(percent >= 0.0 && percent <= 100.0, "percentile: percent must be in [0, 100]");
-  if (values.empty() || std::any_of(values.begin(), values.end(), [](double v) { return std::isnan(v); })) {
-    return kUndefinedStatistic;
-  }
-  std::vector<double> sorted(values.begin(), values.end());
-  const double position = percent / 100.0 * static_cast<double>(sorted.size() - 1);
-  const auto below_index = static_cast<std::size_t>(std::floor(position));
-  const double fraction = position - static_cast<double>(below_index);
-  std::nth_element(sorted.begin(), sorted.begin() + below_index, sorted.end());
-  const double below = sorted[below_index];
-  if (below_index + 1 == sorted.size()) return below;
-  const double above = *std::min_element(sorted.begin() + below_index + 1, sorted.end());
-  // Interpolate from the nearer end, as numpy does, so that fraction 0 and 1 give the order
-  // statistics exactly.
-  const double difference = above - below;
-  return fraction < 0.5 ? below + difference * fraction : above - difference * (1.0 - fraction);
 }
 
 double regularized_incomplete_beta(double a, double b, double x) {

@@ -1,6 +1,6 @@
 #pragma once
 /// The statistics behind every cpo results table (DESIGN.md §3 "Metrics"): summaries over
-/// seeds (mean ± sd, 95% CI), percentiles for latency, and method comparisons (Welch t-test,
+/// seeds (mean ± sd, 95% CI) and method comparisons (Welch t-test,
 /// Cohen's d, one-way ANOVA, Tukey HSD), with the distribution functions they need.
 ///
 /// Accuracy (measured against mpmath at 40 digits and SciPy 1.10): the incomplete beta, hence
@@ -18,10 +18,9 @@
 #include <span>
 #include <vector>
 
-namespace cpo::eval {
+#include "core/stats.hpp"  // kUndefinedStatistic, percentile (descriptive statistics)
 
-/// The value of a statistic that the data do not define (e.g. the mean of no values).
-inline constexpr double kUndefinedStatistic = std::numeric_limits<double>::quiet_NaN();
+namespace cpo::eval {
 
 /// Mean, sample spread and 95% confidence interval of the mean of a set of values.
 struct Summary {
@@ -36,11 +35,6 @@ struct Summary {
 /// Summary of `values` (same units as the values). n = 1 gives sd = sem = 0 and
 /// CI = [mean, mean]; n = 0 gives NaNs.
 Summary summarize(std::span<const double> values);
-
-/// The `percent`-th percentile (percent in [0, 100]) by linear interpolation between order
-/// statistics (numpy's default "linear" method), in the units of the values. NaN if `values`
-/// is empty or holds a NaN.
-double percentile(std::span<const double> values, double percent);
 
 /// Regularized incomplete beta function I_x(a, b) for a, b > 0 and x in [0, 1]
 /// (continued fraction evaluated by the modified Lentz method).

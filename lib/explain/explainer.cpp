@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "core/error.hpp"
+#include "core/stats.hpp"
 #include "nn/tape.hpp"
 #include "scm/graph.hpp"
 #include "scm/simulate.hpp"
@@ -46,18 +47,6 @@ int action_variable(const scm::Scm& scm, const rl::Feature& feature) {
   const int index = scm::variable_index(scm, name);
   if (index < 0) throw InputError("<scm>", "/variables", "a variable for the action '" + name + "'");
   return index;
-}
-
-/// The standard normal CDF.
-double normal_cdf(double z) { return 0.5 * std::erfc(-z / std::sqrt(2.0)); }
-
-/// The q-quantile (0..1) of `values` by linear interpolation between order statistics.
-double quantile(std::vector<double> values, double q) {
-  std::sort(values.begin(), values.end());
-  const double position = q * static_cast<double>(values.size() - 1);
-  const auto below = static_cast<std::size_t>(std::floor(position));
-  const std::size_t above = std::min(below + 1, values.size() - 1);
-  return values[below] + (position - static_cast<double>(below)) * (values[above] - values[below]);
 }
 
 /// A number for a sentence: 3 significant digits.
@@ -292,8 +281,7 @@ CausalExplainer::CausalExplainer(scm::Scm scm, const rl::EnvSpec& spec, Explaine
     Rng rng(0);
     const scm::Table table = scm::sample(scm_, 1000, rng);
     for (Eigen::Index c = 0; c < table.values.cols(); ++c) {
-      const double mean = table.values.col(c).mean();
-      const double sd = std::sqrt((table.values.col(c).array() - mean).square().mean());
+      const double sd = standard_deviation(table.values.col(c), Divisor::population);
       if (sd > 0.0) sample_sd(c) = sd;
     }
   }
@@ -482,8 +470,8 @@ std::optional<Counterfactual> CausalExplainer::decision_flip(const rl::Env& env,
         after.push_back(reported_quantity(policy, static_cast<int>(reported), outputs(r, reported)));
       cf.noise_samples = static_cast<int>(n);
       cf.after = std::accumulate(after.begin(), after.end(), 0.0) / static_cast<double>(n);
-      cf.after_lo = quantile(after, 0.025);
-      cf.after_hi = quantile(after, 0.975);
+      cf.after_lo = percentile(after, 2.5);
+      cf.after_hi = percentile(after, 97.5);
       cf.changes_decision = true;
       cf.decision = decision;
       cf.output_before = baseline(column);
@@ -520,8 +508,8 @@ Counterfactual CausalExplainer::counterfactual(const rl::Env& env, const Eigen::
   for (Eigen::Index r = 1; r < outputs.rows(); ++r) after.push_back(reported_quantity(policy, output, outputs(r, output)));
   cf.noise_samples = static_cast<int>(after.size());
   cf.after = std::accumulate(after.begin(), after.end(), 0.0) / static_cast<double>(after.size());
-  cf.after_lo = quantile(after, 0.025);
-  cf.after_hi = quantile(after, 0.975);
+  cf.after_lo = percentile(after, 2.5);
+  cf.after_hi = percentile(after, 97.5);
   return cf;
 }
 

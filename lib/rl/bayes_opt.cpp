@@ -9,6 +9,8 @@
 #include <optional>
 #include <stdexcept>
 
+#include "core/stats.hpp"
+
 namespace cpo::rl {
 
 double matern52(double a, double b, const GpHyperparameters& hyper) {
@@ -23,7 +25,7 @@ GaussianProcess::GaussianProcess(Eigen::VectorXd x, Eigen::VectorXd y, const GpH
   }
   const auto n = x_.size();
   y_mean_ = y.mean();
-  const double spread = std::sqrt((y.array() - y_mean_).square().mean());
+  const double spread = standard_deviation(y, y_mean_, Divisor::population);
   y_scale_ = spread > 0.0 ? spread : 1.0;
   const Eigen::VectorXd standardized = (y.array() - y_mean_) / y_scale_;
 
@@ -84,9 +86,7 @@ double expected_improvement(double mean, double sd, double best, double xi) {
   const double improvement = best - mean - xi;
   if (!(sd > 0.0)) return std::max(improvement, 0.0);
   const double z = improvement / sd;
-  const double cdf = 0.5 * std::erfc(-z / std::numbers::sqrt2);
-  const double pdf = std::exp(-0.5 * z * z) / std::sqrt(2.0 * std::numbers::pi);
-  return std::max(improvement * cdf + sd * pdf, 0.0);
+  return std::max(improvement * normal_cdf(z) + sd * normal_pdf(z), 0.0);
 }
 
 double initial_design_point(int index, double lo, double hi) {

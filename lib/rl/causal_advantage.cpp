@@ -9,6 +9,7 @@
 #include <string_view>
 
 #include "core/error.hpp"
+#include "core/stats.hpp"
 #include "nn/distributions.hpp"
 #include "scm/fit.hpp"
 #include "scm/graph.hpp"
@@ -44,10 +45,7 @@ namespace {
 
 double mean_of(const Eigen::VectorXd& v) { return v.size() > 0 ? v.mean() : 0.0; }
 
-double sd_of(const Eigen::VectorXd& v) {
-  if (v.size() == 0) return 0.0;
-  return std::sqrt((v.array() - v.mean()).square().mean());
-}
+double sd_of(const Eigen::VectorXd& v) { return standard_deviation(v, Divisor::population); }
 
 }  // namespace
 
@@ -310,9 +308,7 @@ void CausalAdvantage::correct_advantages(RolloutBuffer& rollout, VectorEnv&, Met
 
 void CausalAdvantage::save_state(nn::TensorArchive& archive) const {
   if (config_.lambda == 0.0) return;  // a λ = 0 checkpoint is a PPO checkpoint
-  const Rng::State state = rng_.state();
-  json saved = {{"rng", {{"s", state.s}, {"spare", state.spare}, {"has_spare", state.has_spare}}},
-                {"updates", updates_}};
+  json saved = {{"rng", rng_to_json(rng_)}, {"updates", updates_}};
   if (learned_ && fitted_) saved["learned_scm"] = scm::scm_to_json(scm_);
   archive.meta["cpo"] = saved;
 }
@@ -321,16 +317,8 @@ void CausalAdvantage::load_state(const nn::TensorArchive& archive, const std::st
   if (config_.lambda == 0.0) return;
   if (!archive.meta.contains("cpo")) throw InputError(source, "cpo", "the causal advantage's state (a CPO checkpoint)");
   const json& saved = archive.meta["cpo"];
-  try {
-    Rng::State state;
-    state.s = saved.at("rng").at("s").get<std::array<std::uint64_t, 4>>();
-    state.spare = saved.at("rng").at("spare").get<double>();
-    state.has_spare = saved.at("rng").at("has_spare").get<bool>();
-    rng_.set_state(state);
-    updates_ = saved.at("updates").get<std::int64_t>();
-  } catch (const json::exception& error) {
-    throw InputError(source, "cpo", std::string("a valid causal-advantage state (") + error.what() + ")");
-  }
+  rng_ = rng_from_json(archive.meta, "/cpo/rng", source);
+  updates_ = json_at<std::int64_t>(archive.meta, "/cpo/updates", source);
   if (learned_ && saved.contains("learned_scm")) {
     scm_ = scm::load_scm(saved["learned_scm"], source);
     fitted_ = true;

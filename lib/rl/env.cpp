@@ -74,12 +74,16 @@ std::unique_ptr<Env> make_env(const std::string& name, const nlohmann::json& opt
   }
 }
 
-Eigen::MatrixXd clip_actions(const EnvSpec& spec, Eigen::MatrixXd actions) {
-  if (spec.action_kind != ActionKind::continuous) return actions;
+void clip_actions_in_place(const EnvSpec& spec, Eigen::MatrixXd& actions) {
+  if (spec.action_kind != ActionKind::continuous) return;
   for (Eigen::Index j = 0; j < actions.cols(); ++j) {
     const Feature& bounds = spec.action[static_cast<std::size_t>(j)];
     actions.col(j) = actions.col(j).cwiseMax(bounds.low).cwiseMin(bounds.high);
   }
+}
+
+Eigen::MatrixXd clip_actions(const EnvSpec& spec, Eigen::MatrixXd actions) {
+  clip_actions_in_place(spec, actions);
   return actions;
 }
 

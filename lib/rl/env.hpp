@@ -100,6 +100,8 @@ class Env {
 /// The actions (one per row, one column per dimension) as the env executes them: each continuous
 /// dimension clipped to its declared bounds; discrete actions unchanged.
 Eigen::MatrixXd clip_actions(const EnvSpec& spec, Eigen::MatrixXd actions);
+/// clip_actions in place (the training loop's buffer, without an allocation).
+void clip_actions_in_place(const EnvSpec& spec, Eigen::MatrixXd& actions);
 
 /// Does nothing when `spec` declares `condition`; otherwise throws InputError naming
 /// /env/condition and listing the declared conditions. Env adapters call it in set_condition.

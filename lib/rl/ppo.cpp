@@ -6,114 +6,16 @@
 #include <numeric>
 
 #include "core/error.hpp"
-#include "core/json.hpp"
 
 namespace cpo::rl {
 
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
 double mean_or_nan(const std::vector<double>& values) {
-  if (values.empty()) return kNaN;
+  if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
   return std::accumulate(values.begin(), values.end(), 0.0) / static_cast<double>(values.size());
 }
 
-json rng_to_json(const Rng& rng) {
-  const Rng::State state = rng.state();
-  return {{"s", state.s}, {"spare", state.spare}, {"has_spare", state.has_spare}};
-}
-
-Rng rng_from_json(const json& meta, const std::string& pointer, const std::string& source) {
-  const auto s = json_at<std::vector<std::uint64_t>>(meta, pointer + "/s", source);
-  if (s.size() != 4) throw InputError(source, pointer + "/s", "4 words of RNG state");
-  Rng rng;
-  rng.set_state({{s[0], s[1], s[2], s[3]}, json_at<double>(meta, pointer + "/spare", source),
-                 json_at<bool>(meta, pointer + "/has_spare", source)});
-  return rng;
-}
-
-Matrix column(const Eigen::VectorXd& vector) { return vector; }
-
-/// Fraction of the variance of `targets` that `predictions` explain (CleanRL's explained_variance).
-double explained_variance(const Matrix& predictions, const Matrix& targets) {
-  const double n = static_cast<double>(targets.size());
-  const double target_mean = targets.mean();
-  const double target_var = (targets.array() - target_mean).square().sum() / n;
-  if (target_var == 0.0) return kNaN;
-  const Eigen::ArrayXXd residual = (targets - predictions).array();
-  const double residual_var = (residual - residual.mean()).square().sum() / n;
-  return 1.0 - residual_var / target_var;
-}
-
-}  // namespace
-
-PpoLoss ppo_loss(nn::Tape& tape, const PolicyEvaluation& evaluation, const MinibatchTargets& targets,
-                 const PpoConfig& config) {
-  Matrix advantages = targets.advantages;
-  if (config.norm_adv && advantages.rows() > 1) {
-    // torch's Tensor.std() is the unbiased (n - 1) estimate.
-    const double mean = advantages.mean();
-    const double sd = std::sqrt((advantages.array() - mean).square().sum() / static_cast<double>(advantages.size() - 1));
-    advantages = (advantages.array() - mean) / (sd + 1e-8);
-  }
-  PpoLoss result;
-  const nn::Var log_ratio = evaluation.log_probs - tape.constant(targets.old_log_probs);
-  const nn::Var ratio = nn::exp(log_ratio);
-  {
-    const Eigen::ArrayXXd lr = log_ratio.value().array();
-    const Eigen::ArrayXXd r = ratio.value().array();
-    result.old_approx_kl = (-lr).mean();
-    result.approx_kl = ((r - 1.0) - lr).mean();
-    result.clipfrac = ((r - 1.0).abs() > config.clip_coef).cast<double>().mean();
-  }
-  const nn::Var negative_advantages = tape.constant(-advantages);
-  const nn::Var pg_loss1 = nn::mul(negative_advantages, ratio);
-  const nn::Var pg_loss2 =
-      nn::mul(negative_advantages, nn::clamp(ratio, 1.0 - config.clip_coef, 1.0 + config.clip_coef));
-  const nn::Var pg_loss = nn::mean(nn::maximum(pg_loss1, pg_loss2));
-
-  const nn::Var returns = tape.constant(targets.returns);
-  const nn::Var v_loss_unclipped = nn::square(evaluation.values - returns);
-  nn::Var v_loss;
-  if (config.clip_vloss) {
-    const nn::Var old_values = tape.constant(targets.old_values);
-    const nn::Var v_clipped =
-        old_values + nn::clamp(evaluation.values - old_values, -config.clip_coef, config.clip_coef);
-    v_loss = 0.5 * nn::mean(nn::maximum(v_loss_unclipped, nn::square(v_clipped - returns)));
-  } else {
-    v_loss = 0.5 * nn::mean(v_loss_unclipped);
-  }
-  const nn::Var entropy_loss = nn::mean(evaluation.entropy);
-  result.loss = pg_loss - config.ent_coef * entropy_loss + config.vf_coef * v_loss;
-  result.policy_loss = pg_loss.item();
-  result.value_loss = v_loss.item();
-  result.entropy = entropy_loss.item();
-  return result;
-}
-
-json spec_to_json(const EnvSpec& spec) {
-  auto features = [](const std::vector<Feature>& list) {
-    json out = json::array();
-    for (const Feature& f : list) {
-      // JSON has no infinity: unbounded sides are written as null.
-      out.push_back({{"name", f.name},
-                     {"low", std::isfinite(f.low) ? json(f.low) : json(nullptr)},
-                     {"high", std::isfinite(f.high) ? json(f.high) : json(nullptr)},
-                     {"scm_variable", f.scm_variable}});
-    }
-    return out;
-  };
-  return {{"name", spec.name},
-          {"observation", features(spec.observation)},
-          {"action_kind", spec.action_kind == ActionKind::discrete ? "discrete" : "continuous"},
-          {"action", features(spec.action)},
-          {"action_count", spec.action_count},
-          {"max_episode_steps", spec.max_episode_steps},
-          {"conditions", spec.conditions}};
-}
-
-namespace {
 std::vector<std::unique_ptr<Env>> make_envs(const ExperimentConfig& config) {
   std::vector<std::unique_ptr<Env>> envs;
   for (int i = 0; i < config.train.num_envs; ++i) envs.push_back(make_experiment_env(config));
@@ -155,7 +57,6 @@ PpoTrainer::PpoTrainer(const ExperimentConfig& config, ThreadPool* pool, std::sh
 void PpoTrainer::collect_rollout(std::vector<EpisodeRecord>& finished) {
   const Eigen::Index n = buffer_.num_envs;
   const EnvSpec& spec = envs_.spec();
-  const bool continuous = spec.action_kind == ActionKind::continuous;
   std::vector<Eigen::Index> truncated_rows;
   for (Eigen::Index t = 0; t < buffer_.num_steps; ++t) {
     global_step_ += n;
@@ -168,14 +69,9 @@ void PpoTrainer::collect_rollout(std::vector<EpisodeRecord>& finished) {
     buffer_.values.row(t) = acting_.values.transpose();
     buffer_.log_probs.row(t) = acting_.log_probs.transpose();
 
+    // The unclipped sample is what π assigned a log-prob to; the env gets it clipped.
     env_actions_ = acting_.actions;
-    if (continuous) {
-      // The unclipped sample is what π assigned a log-prob to; the env gets it clipped.
-      for (Eigen::Index j = 0; j < env_actions_.cols(); ++j) {
-        const Feature& bounds = spec.action[static_cast<std::size_t>(j)];
-        env_actions_.col(j) = env_actions_.col(j).cwiseMax(bounds.low).cwiseMin(bounds.high);
-      }
-    }
+    clip_actions_in_place(spec, env_actions_);
     envs_.step(env_actions_, step_, finished);
     if (envs_.scm_size() > 0) buffer_.scm_values.middleRows(t * n, n) = step_.scm_values;
     buffer_.raw_rewards.row(t) = step_.rewards.transpose();
@@ -292,13 +188,14 @@ MetricsRow PpoTrainer::update(double learning_rate, double clip_coef) {
   const std::int64_t units =
       policy_->recurrent() ? config_.batch_size() / ppo.seq_len : config_.batch_size();  // chunks or samples
   const std::int64_t minibatch_units = units / ppo.num_minibatches;
-  const std::size_t shard_count = std::min<std::size_t>(shards_.size(), static_cast<std::size_t>(minibatch_units));
   indices_.resize(static_cast<std::size_t>(units));
   std::iota(indices_.begin(), indices_.end(), 0);
-  // Advantages are normalized over the whole minibatch here, so every shard sees the same Â.
+  // Advantages are normalized over the whole minibatch in minibatch_step, so every shard sees
+  // the same Â.
   PpoConfig shard_config = ppo;
   shard_config.norm_adv = false;
   shard_config.clip_coef = clip_coef;
+  optimizer_.def.lr = learning_rate;
 
   PpoLoss last;
   std::vector<double> clipfracs;
@@ -309,69 +206,8 @@ MetricsRow PpoTrainer::update(double learning_rate, double clip_coef) {
       std::swap(indices_[k], indices_[static_cast<std::size_t>(shuffle_rng_.below(k + 1))]);
     }
     for (std::int64_t start = 0; start < units; start += minibatch_units) {
-      // The minibatch is cut into a fixed number of shards whatever the thread count, so the
-      // floating-point sums (hence the results) do not depend on --threads.
-      std::vector<double> weights(shard_count);
-      double advantage_sum = 0.0, advantage_count = 0.0;
-      for (std::size_t s = 0; s < shard_count; ++s) {
-        const std::size_t begin = s * static_cast<std::size_t>(minibatch_units) / shard_count;
-        const std::size_t end = (s + 1) * static_cast<std::size_t>(minibatch_units) / shard_count;
-        gather_minibatch(std::span<const std::int64_t>(indices_.data() + start + begin, end - begin), shards_[s].data);
-        advantage_sum += shards_[s].data.targets.advantages.sum();
-        advantage_count += static_cast<double>(shards_[s].data.targets.advantages.size());
-      }
-      for (std::size_t s = 0; s < shard_count; ++s) {
-        weights[s] = static_cast<double>(shards_[s].data.targets.advantages.size()) / advantage_count;
-      }
-      if (ppo.norm_adv && advantage_count > 1) {
-        // torch's Tensor.std() is the unbiased (n - 1) estimate.
-        const double mean = advantage_sum / advantage_count;
-        double squares = 0.0;
-        for (std::size_t s = 0; s < shard_count; ++s) {
-          squares += (shards_[s].data.targets.advantages.array() - mean).square().sum();
-        }
-        const double sd = std::sqrt(squares / (advantage_count - 1.0));
-        for (std::size_t s = 0; s < shard_count; ++s) {
-          Matrix& advantages = shards_[s].data.targets.advantages;
-          advantages = (advantages.array() - mean) / (sd + 1e-8);
-        }
-      }
-      auto run_shards = [&](std::size_t begin, std::size_t end) {
-        for (std::size_t s = begin; s < end; ++s) backward_shard(shards_[s], weights[s], shard_config);
-      };
-      if (pool_ != nullptr) {
-        pool_->parallel_for(shard_count, run_shards);
-      } else {
-        run_shards(0, shard_count);
-      }
-      last = PpoLoss{};
-      double loss = 0.0;
-      for (std::size_t s = 0; s < shard_count; ++s) {
-        const PpoLoss& part = shards_[s].loss;
-        loss += weights[s] * part.loss.item();
-        last.policy_loss += weights[s] * part.policy_loss;
-        last.value_loss += weights[s] * part.value_loss;
-        last.entropy += weights[s] * part.entropy;
-        last.old_approx_kl += weights[s] * part.old_approx_kl;
-        last.approx_kl += weights[s] * part.approx_kl;
-        last.clipfrac += weights[s] * part.clipfrac;
-        if (s > 0) {
-          for (std::size_t k = 0; k < parameters_.size(); ++k) parameters_[k]->grad += shards_[s].parameters[k]->grad;
-        }
-      }
-      if (!std::isfinite(loss)) {
-        throw TrainingDiverged("PPO loss is " + std::to_string(loss) + " at iteration " + std::to_string(iteration_) +
-                               ", epoch " + std::to_string(epoch + 1) + " (policy_loss " +
-                               std::to_string(last.policy_loss) + ", value_loss " + std::to_string(last.value_loss) +
-                               ")");
-      }
-      grad_norm = nn::clip_grad_norm(parameters_, ppo.max_grad_norm);
-      if (!std::isfinite(grad_norm)) {
-        throw TrainingDiverged("gradient norm is " + std::to_string(grad_norm) + " at iteration " +
-                               std::to_string(iteration_) + ", epoch " + std::to_string(epoch + 1));
-      }
-      optimizer_.def.lr = learning_rate;
-      optimizer_.step(parameters_);
+      const std::span<const std::int64_t> minibatch(indices_.data() + start, static_cast<std::size_t>(minibatch_units));
+      last = minibatch_step(minibatch, shard_config, epoch, grad_norm);
       clipfracs.push_back(last.clipfrac);
     }
     ++epochs_done;
@@ -386,6 +222,72 @@ MetricsRow PpoTrainer::update(double learning_rate, double clip_coef) {
           {"losses/explained_variance", explained_variance(buffer_.values, buffer_.returns)},
           {"losses/grad_norm", grad_norm},
           {"charts/update_epochs", static_cast<double>(epochs_done)}};
+}
+
+PpoLoss PpoTrainer::minibatch_step(std::span<const std::int64_t> indices, const PpoConfig& shard_config, int epoch,
+                                   double& grad_norm) {
+  const std::size_t shard_count = std::min(shards_.size(), indices.size());
+  const std::vector<double> weights = gather_shards(indices, shard_count);
+  if (config_.ppo.norm_adv) {
+    std::vector<Matrix*> parts;
+    for (std::size_t s = 0; s < shard_count; ++s) parts.push_back(&shards_[s].data.targets.advantages);
+    normalize_advantages(parts);
+  }
+  auto run_shards = [&](std::size_t begin, std::size_t end) {
+    for (std::size_t s = begin; s < end; ++s) backward_shard(shards_[s], weights[s], shard_config);
+  };
+  if (pool_ != nullptr) {
+    pool_->parallel_for(shard_count, run_shards);
+  } else {
+    run_shards(0, shard_count);
+  }
+  double loss = 0.0;
+  const PpoLoss parts = reduce_shards(weights, loss);
+  const std::string where = " at iteration " + std::to_string(iteration_) + ", epoch " + std::to_string(epoch + 1);
+  if (!std::isfinite(loss)) {
+    throw TrainingDiverged("PPO loss is " + std::to_string(loss) + where + " (policy_loss " +
+                           std::to_string(parts.policy_loss) + ", value_loss " + std::to_string(parts.value_loss) + ")");
+  }
+  grad_norm = nn::clip_grad_norm(parameters_, config_.ppo.max_grad_norm);
+  if (!std::isfinite(grad_norm)) throw TrainingDiverged("gradient norm is " + std::to_string(grad_norm) + where);
+  optimizer_.step(parameters_);
+  return parts;
+}
+
+std::vector<double> PpoTrainer::gather_shards(std::span<const std::int64_t> indices, std::size_t shard_count) {
+  // The minibatch is cut into a fixed number of shards whatever the thread count, so the
+  // floating-point sums (hence the results) do not depend on --threads.
+  double samples = 0.0;
+  for (std::size_t s = 0; s < shard_count; ++s) {
+    const std::size_t begin = s * indices.size() / shard_count;
+    const std::size_t end = (s + 1) * indices.size() / shard_count;
+    gather_minibatch(indices.subspan(begin, end - begin), shards_[s].data);
+    samples += static_cast<double>(shards_[s].data.targets.advantages.size());
+  }
+  std::vector<double> weights(shard_count);
+  for (std::size_t s = 0; s < shard_count; ++s) {
+    weights[s] = static_cast<double>(shards_[s].data.targets.advantages.size()) / samples;
+  }
+  return weights;
+}
+
+PpoLoss PpoTrainer::reduce_shards(std::span<const double> weights, double& loss) {
+  PpoLoss sum;
+  loss = 0.0;
+  for (std::size_t s = 0; s < weights.size(); ++s) {
+    const PpoLoss& part = shards_[s].loss;
+    loss += weights[s] * part.loss.item();
+    sum.policy_loss += weights[s] * part.policy_loss;
+    sum.value_loss += weights[s] * part.value_loss;
+    sum.entropy += weights[s] * part.entropy;
+    sum.old_approx_kl += weights[s] * part.old_approx_kl;
+    sum.approx_kl += weights[s] * part.approx_kl;
+    sum.clipfrac += weights[s] * part.clipfrac;
+    if (s > 0) {
+      for (std::size_t k = 0; k < parameters_.size(); ++k) parameters_[k]->grad += shards_[s].parameters[k]->grad;
+    }
+  }
+  return sum;
 }
 
 MetricsRow PpoTrainer::iterate() {
@@ -421,160 +323,6 @@ MetricsRow PpoTrainer::iterate() {
   row.insert(row.end(), correction_metrics.begin(), correction_metrics.end());
   row.emplace_back("charts/sps", static_cast<double>(global_step_ - steps_at_start_) / seconds_);
   return row;
-}
-
-nn::TensorArchive PpoTrainer::checkpoint() const {
-  nn::TensorArchive archive;
-  store_parameters(archive, parameters_);
-  store_adam(archive, optimizer_, parameters_, "adam");
-  archive.tensors["obs_norm/mean"] = column(obs_normalizer_.stats.mean);
-  archive.tensors["obs_norm/var"] = column(obs_normalizer_.stats.var);
-  archive.tensors["reward_norm/mean"] = column(reward_scaler_.stats.mean);
-  archive.tensors["reward_norm/var"] = column(reward_scaler_.stats.var);
-  archive.tensors["reward_norm/returns"] = column(reward_scaler_.discounted_returns);
-  archive.tensors["rollout/next_obs"] = next_obs_;
-  archive.tensors["rollout/next_episode_starts"] = next_episode_starts_;
-  for (std::size_t layer = 0; layer < hidden_.size(); ++layer) {
-    archive.tensors["rollout/hidden/" + std::to_string(layer)] = hidden_[layer];
-  }
-  const VectorEnv::State env_state = envs_.state();
-  for (std::size_t i = 0; i < env_state.actions_since_reset.size(); ++i) {
-    archive.tensors["envs/" + std::to_string(i) + "/actions"] = env_state.actions_since_reset[i];
-  }
-  archive.meta["trainer"] = {{"format_version", kCheckpointFormatVersion},
-                               {"env", config_.env.name},
-                               {"global_step", global_step_},
-                               {"iteration", iteration_},
-                               {"rng_action", rng_to_json(action_rng_)},
-                               {"rng_shuffle", rng_to_json(shuffle_rng_)},
-                               {"obs_norm_count", obs_normalizer_.stats.count},
-                               {"reward_norm_count", reward_scaler_.stats.count},
-                               {"env_episodes", env_state.episodes},
-                               {"env_episode_returns", env_state.episode_returns},
-                               {"env_episode_costs", env_state.episode_costs},
-                               {"env_episode_lengths", env_state.episode_lengths},
-                               {"env_state_hashes", env_state.state_hashes}};
-  archive.meta["header"] = checkpoint_header();
-  if (correction_) correction_->save_state(archive);
-  return archive;
-}
-
-json PpoTrainer::checkpoint_header() const {
-  return {{"format_version", kCheckpointFormatVersion},
-          {"env", config_.env.name},
-          {"condition", envs_.env(0).condition()},
-          {"spec", spec_to_json(envs_.spec())},
-          {"policy", config_.resolved.at("policy")},
-          {"global_step", global_step_},
-          {"iteration", iteration_}};
-}
-
-void PpoTrainer::restore(const nn::TensorArchive& archive, const std::string& source) {
-  const json& meta = archive.meta;
-  if (json_at_or<json>(meta, "/trainer/format_version", json(), source) != json(kCheckpointFormatVersion)) {
-    throw InputError(source, "/trainer/format_version",
-                     "a PPO checkpoint of format version " + std::to_string(kCheckpointFormatVersion));
-  }
-  if (const auto env = json_at<std::string>(meta, "/trainer/env", source); env != config_.env.name) {
-    throw InputError(source, "/trainer/env", "a checkpoint of env '" + config_.env.name + "', not '" + env + "'");
-  }
-  nn::restore_parameters(archive, parameters_, source);
-  nn::restore_adam(archive, optimizer_, parameters_, "adam", source);
-  auto read_vector = [&](const std::string& name, Eigen::VectorXd& destination) {
-    destination = nn::require_tensor(archive, name, destination.size(), 1, source).col(0);
-  };
-  auto read_matrix = [&](const std::string& name, Matrix& destination) {
-    destination = nn::require_tensor(archive, name, destination.rows(), destination.cols(), source);
-  };
-  read_vector("obs_norm/mean", obs_normalizer_.stats.mean);
-  read_vector("obs_norm/var", obs_normalizer_.stats.var);
-  read_vector("reward_norm/mean", reward_scaler_.stats.mean);
-  read_vector("reward_norm/var", reward_scaler_.stats.var);
-  read_vector("reward_norm/returns", reward_scaler_.discounted_returns);
-  obs_normalizer_.stats.count = json_at<double>(meta, "/trainer/obs_norm_count", source);
-  reward_scaler_.stats.count = json_at<double>(meta, "/trainer/reward_norm_count", source);
-  read_matrix("rollout/next_obs", next_obs_);
-  read_matrix("rollout/next_episode_starts", next_episode_starts_);
-  for (std::size_t layer = 0; layer < hidden_.size(); ++layer) {
-    read_matrix("rollout/hidden/" + std::to_string(layer), hidden_[layer]);
-  }
-  VectorEnv::State env_state;
-  env_state.episodes = json_at<std::vector<std::uint64_t>>(meta, "/trainer/env_episodes", source);
-  env_state.episode_returns = json_at<std::vector<double>>(meta, "/trainer/env_episode_returns", source);
-  env_state.episode_costs = json_at<std::vector<double>>(meta, "/trainer/env_episode_costs", source);
-  env_state.episode_lengths = json_at<std::vector<int>>(meta, "/trainer/env_episode_lengths", source);
-  env_state.state_hashes = json_at<std::vector<std::uint64_t>>(meta, "/trainer/env_state_hashes", source);
-  for (const std::size_t size : {env_state.episode_returns.size(), env_state.episode_costs.size(),
-                                 env_state.episode_lengths.size(), env_state.state_hashes.size()}) {
-    if (size != envs_.size() || env_state.episodes.size() != envs_.size()) {
-      throw InputError(source, "/trainer/env_episodes", "the state of " + std::to_string(envs_.size()) + " envs");
-    }
-  }
-  for (std::size_t i = 0; i < env_state.episodes.size(); ++i) {
-    const std::string name = "envs/" + std::to_string(i) + "/actions";
-    const auto found = archive.tensors.find(name);
-    if (found == archive.tensors.end()) throw InputError(source, "tensor " + name, "the actions since reset of env " + std::to_string(i));
-    env_state.actions_since_reset.push_back(found->second);
-  }
-  envs_.restore(env_state);
-  action_rng_ = rng_from_json(meta, "/trainer/rng_action", source);
-  shuffle_rng_ = rng_from_json(meta, "/trainer/rng_shuffle", source);
-  global_step_ = json_at<std::int64_t>(meta, "/trainer/global_step", source);
-  iteration_ = json_at<std::int64_t>(meta, "/trainer/iteration", source);
-  steps_at_start_ = global_step_;
-  seconds_ = 0.0;
-  if (correction_) correction_->load_state(archive, source);
-}
-
-void PpoTrainer::save_checkpoint(const RunDir& run) const {
-  const nn::TensorArchive archive = checkpoint();
-  nn::save_archive(run.checkpoint_bin(), archive);
-  write_json_atomic(run.checkpoint_json(), archive.meta.at("header"));
-}
-
-}  // namespace cpo::rl
-
-namespace cpo::rl {
-
-TrainedPolicy load_trained_policy(const RunDir& run) {
-  TrainedPolicy trained;
-  const std::string config_file = run.config_json().string();
-  trained.config = parse_experiment(ppo_experiment_schema().resolve(read_run_config(run), config_file), config_file);
-  trained.spec = make_experiment_env(trained.config)->spec();
-
-  const std::string source = run.checkpoint_bin().string();
-  if (!std::filesystem::exists(run.checkpoint_bin())) {
-    throw InputError(source, "", "a checkpoint (the run has not written one yet)");
-  }
-  // The header inside the archive, written in the same rename as the parameters it describes.
-  const nn::TensorArchive archive = nn::load_archive(run.checkpoint_bin());
-  const std::string header_file = source + " (header)";
-  const json header = json_at_or<json>(archive.meta, "/header", json(), header_file);
-  if (!header.is_object() || json_at_or<int>(header, "/format_version", 0, header_file) != kCheckpointFormatVersion) {
-    throw InputError(header_file, "/format_version",
-                     "checkpoint format version " + std::to_string(kCheckpointFormatVersion));
-  }
-  const json expected = spec_to_json(trained.spec);
-  for (const char* part : {"/observation", "/action_kind", "/action", "/action_count"}) {
-    const std::string pointer = std::string("/spec") + part;
-    const json stored = json_at<json>(header, pointer, header_file);
-    const json& current = expected.at(json::json_pointer(part));
-    if (stored != current) {
-      throw InputError(header_file, pointer,
-                       "the spec of env '" + trained.spec.name + "' (" + current.dump() + "), but the checkpoint has " +
-                           stored.dump());
-    }
-  }
-  Rng unused_init(0);
-  trained.policy = std::make_unique<ActorCritic>(trained.config.policy, trained.spec, unused_init);
-  nn::restore_parameters(archive, trained.policy->parameters(), source);
-  const Eigen::Index obs_size = trained.spec.observation_size();
-  trained.normalizer = ObservationNormalizer(obs_size, trained.config.ppo.norm_obs);
-  trained.normalizer.stats.mean = nn::require_tensor(archive, "obs_norm/mean", obs_size, 1, source).col(0);
-  trained.normalizer.stats.var = nn::require_tensor(archive, "obs_norm/var", obs_size, 1, source).col(0);
-  trained.normalizer.stats.count = json_at<double>(archive.meta, "/trainer/obs_norm_count", source);
-  trained.global_step = json_at<std::int64_t>(archive.meta, "/trainer/global_step", source);
-  return trained;
 }
 
 }  // namespace cpo::rl

@@ -14,36 +14,15 @@
 #include "core/thread_pool.hpp"
 #include "nn/archive.hpp"
 #include "nn/optim.hpp"
+#include "rl/checkpoint_format.hpp"
 #include "rl/experiment_config.hpp"
 #include "rl/normalize.hpp"
 #include "rl/policy.hpp"
+#include "rl/ppo_loss.hpp"
 #include "rl/rollout.hpp"
 #include "rl/vector_env.hpp"
 
 namespace cpo::rl {
-
-/// The fixed targets of one minibatch (M x 1 each), gathered from the rollout.
-struct MinibatchTargets {
-  Matrix old_log_probs;
-  Matrix advantages;  ///< as stored (normalized inside ppo_loss when norm_adv)
-  Matrix returns;
-  Matrix old_values;
-};
-
-/// The PPO loss of one minibatch and its logged parts (CleanRL's names).
-struct PpoLoss {
-  nn::Var loss;  ///< pg_loss - ent_coef·entropy + vf_coef·v_loss, 1 x 1 on the tape
-  double policy_loss = 0.0;
-  double value_loss = 0.0;
-  double entropy = 0.0;
-  double old_approx_kl = 0.0;  ///< mean(-log ratio)
-  double approx_kl = 0.0;      ///< mean((ratio - 1) - log ratio), Schulman's low-variance estimator
-  double clipfrac = 0.0;       ///< fraction of samples with |ratio - 1| > clip_coef
-};
-
-/// Records the PPO loss of `evaluation` (the current policy on the minibatch) against `targets`.
-PpoLoss ppo_loss(nn::Tape& tape, const PolicyEvaluation& evaluation, const MinibatchTargets& targets,
-                 const PpoConfig& config);
 
 /// Thrown when a loss or gradient is NaN/Inf; the run stops without writing a checkpoint, so
 /// the last good one (if the run wrote one) stays on disk. The message says what diverged and
@@ -71,13 +50,6 @@ class AdvantageCorrection {
   /// Restores what save_state wrote.
   virtual void load_state(const nn::TensorArchive& /*archive*/, const std::string& /*source*/) {}
 };
-
-/// Version of checkpoint.bin / checkpoint.json written by PpoTrainer. 2: the archive is
-/// checksummed and holds the header (checkpoint.json is a readable copy of it, never read back).
-inline constexpr int kCheckpointFormatVersion = 2;
-
-/// The JSON description of a spec stored in checkpoint.json (features, bounds, action kind).
-json spec_to_json(const EnvSpec& spec);
 
 class PpoTrainer {
  public:
@@ -136,10 +108,22 @@ class PpoTrainer {
 
   void collect_rollout(std::vector<EpisodeRecord>& finished);
   void compute_advantages();
+  /// The epochs of minibatch steps over the rollout; the row of losses CleanRL logs.
   MetricsRow update(double learning_rate, double clip_coef);
+  /// One Adam step on the minibatch `indices` (samples, or BPTT chunks of a recurrent policy):
+  /// gather → normalize → forward/backward per shard → reduce → clip → step. Returns the
+  /// minibatch's loss parts and sets `grad_norm` (before clipping). Throws TrainingDiverged.
+  PpoLoss minibatch_step(std::span<const std::int64_t> indices, const PpoConfig& shard_config, int epoch,
+                         double& grad_norm);
+  /// Cuts the minibatch into shards_[0..shard_count) and gathers each; returns each shard's
+  /// share of the minibatch's samples (its weight in the mean loss).
+  std::vector<double> gather_shards(std::span<const std::int64_t> indices, std::size_t shard_count);
   void gather_minibatch(std::span<const std::int64_t> indices, Minibatch& out) const;
   /// Records the shard's loss (scaled by its share `weight` of the minibatch) and back-propagates.
   void backward_shard(GradientShard& shard, double weight, const PpoConfig& shard_config);
+  /// The weighted sum of the shards' loss parts (`loss`: of the losses themselves); the shards'
+  /// gradients are added into the policy's (shard 0).
+  PpoLoss reduce_shards(std::span<const double> weights, double& loss);
 
   ExperimentConfig config_;
   ThreadPool* pool_;
@@ -168,23 +152,5 @@ class PpoTrainer {
   Matrix env_actions_, raw_rewards_;
   std::vector<std::int64_t> indices_;
 };
-
-}  // namespace cpo::rl
-
-namespace cpo::rl {
-
-/// A trained policy loaded from a run directory, ready to act (cpo-eval, explainers, deploy).
-struct TrainedPolicy {
-  ExperimentConfig config;
-  EnvSpec spec;
-  std::unique_ptr<ActorCritic> policy;
-  ObservationNormalizer normalizer;  ///< frozen statistics of the run
-  std::int64_t global_step = 0;
-};
-
-/// Loads config.json, checkpoint.json and checkpoint.bin of `run`. InputError (naming the file)
-/// when the checkpoint is missing, of another format version, or its observation/action specs
-/// differ from the env's (e.g. an action-dimension mismatch).
-TrainedPolicy load_trained_policy(const RunDir& run);
 
 }  // namespace cpo::rl

@@ -9,6 +9,7 @@
 #include <unordered_map>
 
 #include "core/error.hpp"
+#include "core/stats.hpp"
 #include "scm/graph.hpp"
 
 namespace cpo::scm {
@@ -305,7 +306,7 @@ CounterfactualResult abduction_counterfactual(const Scm& scm, const std::map<std
   const Table draws = simulate(counterfactual_model, k, world, rng);
   const Eigen::VectorXd y = draws.values.col(outcome);
   const double mean = y.mean();
-  const double sd = k > 1 ? std::sqrt((y.array() - mean).square().sum() / static_cast<double>(k - 1)) : 0.0;
+  const double sd = standard_deviation(y, mean, Divisor::sample);
   return {mean, sd, "abduction"};
 }
 

@@ -179,7 +179,7 @@ TEST(StudentizedRange, CdfMatchesScipy) {
   EXPECT_THROW(studentized_range_cdf(1.0, 3, 0.5), std::invalid_argument);
 }
 
-// ---- summaries and percentiles -----------------------------------------------------------
+// ---- summaries -----------------------------------------------------------------------
 
 TEST(Summarize, MatchesTextbookValues) {
   const Summary s = summarize(kSleepDrug1);
@@ -219,27 +219,6 @@ TEST(Summarize, IsNumericallyCareful) {
   // A large offset: the naive sum-of-squares formula loses every digit of sd = 0.1 here.
   const Summary offset = summarize(std::vector<double>{1e9 + 0.1, 1e9 + 0.2, 1e9 + 0.3});
   EXPECT_NEAR(offset.sd, 0.1, 1e-7);
-}
-
-TEST(Percentile, MatchesNumpyLinearInterpolation) {
-  const std::vector<double> values{3.2, 1.5, 9.9, 4.4, 7.0, 2.2, 5.5};
-  // numpy.percentile(values, p)
-  EXPECT_EQ(percentile(values, 0), 1.5);
-  EXPECT_NEAR(percentile(values, 10), 1.9200000000000002, 1e-15);
-  EXPECT_NEAR(percentile(values, 25), 2.7, 1e-15);
-  EXPECT_EQ(percentile(values, 50), 4.4);
-  EXPECT_NEAR(percentile(values, 90), 8.160000000000002, 1e-14);
-  EXPECT_NEAR(percentile(values, 99), 9.725999999999999, 1e-14);
-  EXPECT_EQ(percentile(values, 100), 9.9);
-  EXPECT_EQ(percentile(std::vector<double>{1.0, 2.0, 3.0, 4.0}, 50), 2.5);
-  EXPECT_EQ(percentile(std::vector<double>{6.0}, 99), 6.0);
-}
-
-TEST(Percentile, HandlesEdgeCases) {
-  EXPECT_TRUE(std::isnan(percentile(std::vector<double>{}, 50)));
-  EXPECT_TRUE(std::isnan(percentile(std::vector<double>{1.0, std::nan(""), 3.0}, 50)));
-  EXPECT_THROW(percentile(std::vector<double>{1.0}, 101), std::invalid_argument);
-  EXPECT_THROW(percentile(std::vector<double>{1.0}, -1), std::invalid_argument);
 }
 
 // ---- Welch t-test and Cohen's d ----------------------------------------------------------

@@ -3,7 +3,7 @@
 #include <cmath>
 
 #include "nn/optim.hpp"
-#include "rl/ppo.hpp"
+#include "rl/ppo_loss.hpp"
 
 namespace cpo::rl {
 namespace {

@@ -1,0 +1,16 @@
+#pragma once
+/// What a PPO checkpoint's writer (PpoTrainer, ppo_checkpoint.cpp) and its readers
+/// (load_trained_policy) agree on.
+#include "core/json.hpp"
+#include "rl/env.hpp"
+
+namespace cpo::rl {
+
+/// Version of checkpoint.bin / checkpoint.json written by PpoTrainer. 2: the archive is
+/// checksummed and holds the header (checkpoint.json is a readable copy of it, never read back).
+inline constexpr int kCheckpointFormatVersion = 2;
+
+/// The JSON description of a spec stored in checkpoint.json (features, bounds, action kind).
+json spec_to_json(const EnvSpec& spec);
+
+}  // namespace cpo::rl
