@@ -152,13 +152,22 @@ const Cell* Comparison::find(const std::string& method, const std::string& group
   return nullptr;
 }
 
-Comparison compare(std::span<const EvalDocument> documents, const ComparisonOptions& options) {
-  Comparison result;
-  result.reference_condition = options.reference_condition;
-  // (method, run) -> condition -> metric -> value; runs keep their first-seen order per method.
-  std::map<std::pair<std::string, std::string>, std::map<std::string, std::map<std::string, double>>> values;
-  std::map<std::string, std::vector<std::string>> runs_of;
+namespace {
+
+/// Every run's metric values: (method, run) -> condition -> metric -> value.
+using RunValues = std::map<std::pair<std::string, std::string>, std::map<std::string, std::map<std::string, double>>>;
+
+/// What the documents hold, before any statistics.
+struct CollectedRuns {
+  RunValues values;
+  std::map<std::string, std::vector<std::string>> runs_of;  ///< per method, runs in first-seen order
   std::set<std::string> present_metrics;
+};
+
+/// Validates each document and files its metrics under (method, run, condition); fills the
+/// methods and conditions of `result` in first-seen order.
+CollectedRuns collect_runs(std::span<const EvalDocument> documents, Comparison& result) {
+  CollectedRuns collected;
   for (const EvalDocument& doc : documents) {
     if (std::find(result.methods.begin(), result.methods.end(), doc.method) == result.methods.end())
       result.methods.push_back(doc.method);
@@ -166,12 +175,12 @@ Comparison compare(std::span<const EvalDocument> documents, const ComparisonOpti
     const std::string cond = doc.document.at("condition").get<std::string>();
     if (cond == kAcrossGroup) throw InputError(doc.file, "/condition", std::string("a condition not named ") + kAcrossGroup);
     const std::string run = doc.document.at("run").get<std::string>();
-    auto& by_condition = values[{doc.method, run}];
+    auto& by_condition = collected.values[{doc.method, run}];
     if (by_condition.count(cond) != 0)
       throw InputError(doc.file, "/condition",
                        "one document per run and condition (method " + doc.method + ", run " + run + ", condition " +
                            cond + " was given twice)");
-    if (by_condition.empty()) runs_of[doc.method].push_back(run);
+    if (by_condition.empty()) collected.runs_of[doc.method].push_back(run);
     if (std::find(result.groups.begin(), result.groups.end(), cond) == result.groups.end()) result.groups.push_back(cond);
     auto& metrics = by_condition[cond];
     for (const MetricColumn& c : kColumns) {
@@ -183,48 +192,46 @@ Comparison compare(std::span<const EvalDocument> documents, const ComparisonOpti
       }
       if (!v->is_number()) json_detail::throw_mismatch(doc.file, c.pointer, "a number", *v);
       metrics[c.key] = v->get<double>();
-      present_metrics.insert(c.key);
+      collected.present_metrics.insert(c.key);
     }
   }
-  if (result.methods.empty()) throw InputError("<command line>", "", "at least one method with eval documents");
-  result.baseline = options.baseline.empty() ? result.methods.front() : options.baseline;
-  if (std::find(result.methods.begin(), result.methods.end(), result.baseline) == result.methods.end())
-    throw InputError("--baseline", result.baseline, "one of the methods given");
+  return collected;
+}
 
-  // Derived per-run metrics.
-  const bool has_reference =
-      std::find(result.groups.begin(), result.groups.end(), options.reference_condition) != result.groups.end();
-  for (auto& [key, by_condition] : values) {
-    if (has_reference && by_condition.count(options.reference_condition) != 0) {
-      const double reference = by_condition[options.reference_condition].at("return");
+/// The per-run metrics derived across a run's conditions: return kept under each condition
+/// (against the reference condition) and, in the "across" group, stability.
+void add_derived_metrics(CollectedRuns& collected, const std::string& reference_condition, bool has_reference) {
+  for (auto& [key, by_condition] : collected.values) {
+    if (has_reference && by_condition.count(reference_condition) != 0) {
+      const double reference = by_condition[reference_condition].at("return");
       for (auto& [cond, metrics] : by_condition) {
-        if (cond == options.reference_condition) continue;
+        if (cond == reference_condition) continue;
         // Returns may be negative; the ratio is what the paper reports ("kept 89.7%") and is
         // meaningful for positive reference returns only.
         metrics["return_kept"] = reference > 0.0 ? metrics.at("return") / reference : kUndefinedStatistic;
-        present_metrics.insert("return_kept");
+        collected.present_metrics.insert("return_kept");
       }
     }
     if (by_condition.size() >= 2) {
       std::vector<double> returns;
       for (const auto& [cond, metrics] : by_condition) returns.push_back(metrics.at("return"));
       by_condition[kAcrossGroup]["stability"] = summarize(returns).sd;
-      present_metrics.insert("stability");
+      collected.present_metrics.insert("stability");
     }
   }
-  for (const MetricColumn& c : kColumns)
-    if (present_metrics.count(c.key) != 0) result.metrics.push_back(c.key);
-  if (present_metrics.count("stability") != 0) result.groups.push_back(kAcrossGroup);
+}
 
+/// One cell per (method, group, metric) that some run defines, summarized over the runs.
+void summarize_cells(CollectedRuns& collected, Comparison& result) {
   for (const std::string& method : result.methods) {
-    std::vector<std::string> runs = runs_of[method];
+    std::vector<std::string> runs = collected.runs_of[method];
     std::sort(runs.begin(), runs.end());
     result.runs.push_back(runs);
     for (const std::string& group : result.groups) {
       for (const std::string& metric : result.metrics) {
         Cell cell{method, group, metric, {}, {}};
         for (const std::string& run : runs) {
-          const auto& by_condition = values[{method, run}];
+          const auto& by_condition = collected.values[{method, run}];
           const auto g = by_condition.find(group);
           if (g == by_condition.end()) continue;
           const auto m = g->second.find(metric);
@@ -236,7 +243,10 @@ Comparison compare(std::span<const EvalDocument> documents, const ComparisonOpti
       }
     }
   }
+}
 
+/// Welch's test and Cohen's d of every non-baseline method's cell against the baseline's.
+void test_against_baseline(Comparison& result) {
   for (const std::string& method : result.methods) {
     if (method == result.baseline) continue;
     for (const std::string& group : result.groups) {
@@ -253,6 +263,27 @@ Comparison compare(std::span<const EvalDocument> documents, const ComparisonOpti
       }
     }
   }
+}
+
+}  // namespace
+
+Comparison compare(std::span<const EvalDocument> documents, const ComparisonOptions& options) {
+  Comparison result;
+  result.reference_condition = options.reference_condition;
+  CollectedRuns collected = collect_runs(documents, result);
+  if (result.methods.empty()) throw InputError("<command line>", "", "at least one method with eval documents");
+  result.baseline = options.baseline.empty() ? result.methods.front() : options.baseline;
+  if (std::find(result.methods.begin(), result.methods.end(), result.baseline) == result.methods.end())
+    throw InputError("--baseline", result.baseline, "one of the methods given");
+
+  const bool has_reference =
+      std::find(result.groups.begin(), result.groups.end(), options.reference_condition) != result.groups.end();
+  add_derived_metrics(collected, options.reference_condition, has_reference);
+  for (const MetricColumn& c : kColumns)
+    if (collected.present_metrics.count(c.key) != 0) result.metrics.push_back(c.key);
+  if (collected.present_metrics.count("stability") != 0) result.groups.push_back(kAcrossGroup);
+  summarize_cells(collected, result);
+  test_against_baseline(result);
   return result;
 }
 
@@ -290,26 +321,28 @@ json comparison_to_json(const Comparison& comparison, const json& paper) {
   return document;
 }
 
-std::string comparison_markdown(const Comparison& comparison, const json& paper) {
-  const std::string paper_label = paper.is_null() ? "" : paper.value("label", std::string("paper"));
-  std::vector<std::string> conditions, condition_metrics;
-  for (const std::string& g : comparison.groups)
-    if (g != kAcrossGroup) conditions.push_back(g);
-  for (const std::string& m : comparison.metrics)
-    if (m != "stability") condition_metrics.push_back(m);
+namespace {
 
+/// The conditions (groups other than "across") and the metrics measured per condition.
+struct MarkdownLayout {
+  std::vector<std::string> conditions, condition_metrics;
+  std::string paper_label;
+};
+
+/// Per condition, one row per method: mean ± sd [95% CI] of every metric.
+std::string condition_table(const Comparison& comparison, const MarkdownLayout& layout) {
   std::string out = "Per condition: mean ± sd [95% CI of the mean] over the runs (n per method below).\n\n";
   out += "| method | condition | n |";
-  for (const std::string& m : condition_metrics) add_cell(out, column(m).label);
+  for (const std::string& m : layout.condition_metrics) add_cell(out, column(m).label);
   out += "\n|---|---|---|";
-  for (std::size_t i = 0; i < condition_metrics.size(); ++i) out += "---|";
+  for (std::size_t i = 0; i < layout.condition_metrics.size(); ++i) out += "---|";
   out += "\n";
   for (const std::string& method : comparison.methods) {
-    for (const std::string& cond : conditions) {
+    for (const std::string& cond : layout.conditions) {
       const Cell* first = comparison.find(method, cond, "return");
       if (first == nullptr) continue;
       out += "| " + method + " | " + cond + " | " + std::to_string(first->summary.n) + " |";
-      for (const std::string& m : condition_metrics) {
+      for (const std::string& m : layout.condition_metrics) {
         const Cell* cell = comparison.find(method, cond, m);
         if (cell == nullptr) {
           add_cell(out, "—");
@@ -324,72 +357,105 @@ std::string comparison_markdown(const Comparison& comparison, const json& paper)
       out += "\n";
     }
   }
-  if (!paper.is_null()) {
-    for (const std::string& method : comparison.methods) {
-      for (const std::string& cond : conditions) {
-        bool any = false;
-        std::string row = "| " + method + " (" + paper_label + ") | " + cond + " | |";
-        for (const std::string& m : condition_metrics) {
-          const json* p = paper_cell(paper, method, cond, m);
-          any = any || p != nullptr;
-          if (p == nullptr) {
-            row += " — |";
-          } else {
-            Summary s;
-            s.mean = p->at("mean").get<double>();
-            s.sd = p->contains("sd") ? p->at("sd").get<double>() : kUndefinedStatistic;
-            add_cell(row, format_summary(s, column(m), false));
-          }
-        }
-        if (any) out += row + "\n";
-      }
-    }
-  }
+  return out;
+}
 
-  if (std::find(comparison.metrics.begin(), comparison.metrics.end(), "stability") != comparison.metrics.end()) {
-    std::string across_conditions;
-    for (const std::string& c : conditions) across_conditions += (across_conditions.empty() ? "" : ", ") + c;
-    out += "\nAcross conditions (" + across_conditions + "): stability = sd of a run's returns over the conditions.\n\n";
-    out += "| method | n | stability (σ of return) |\n|---|---|---|\n";
-    for (const std::string& method : comparison.methods) {
-      const Cell* cell = comparison.find(method, kAcrossGroup, "stability");
-      if (cell != nullptr)
-        out += "| " + method + " | " + std::to_string(cell->summary.n) + " | " +
-               format_summary(cell->summary, column("stability"), true) + " |\n";
-    }
-    if (!paper.is_null()) {
-      for (const std::string& method : comparison.methods) {
-        const json* p = paper_cell(paper, method, kAcrossGroup, "stability");
-        if (p != nullptr)
-          out += "| " + method + " (" + paper_label + ") | | " + format_value(p->at("mean").get<double>(), column("stability")) +
-                 " |\n";
-      }
-    }
-  }
-
+/// The paper's rows of the per-condition table, labelled as the paper's.
+std::string paper_condition_rows(const Comparison& comparison, const MarkdownLayout& layout, const json& paper) {
+  std::string out;
   for (const std::string& method : comparison.methods) {
-    if (method == comparison.baseline) continue;
-    out += "\n" + method + " vs " + comparison.baseline +
-           ": Welch's t-test (two-sided) of the difference of means; Cohen's d with the pooled sd.\n\n";
-    out += "| condition | metric | difference [95% CI] | t | df | p | d |\n|---|---|---|---|---|---|---|\n";
-    for (const MetricTest& test : comparison.tests) {
-      if (test.method != method) continue;
-      const MetricColumn& c = column(test.metric);
-      const WelchResult& w = test.welch;
-      std::string difference = format_value(w.mean_difference, c) + " [" + format_value(w.ci95[0], c) + ", " +
-                               format_value(w.ci95[1], c) + "]";
-      if (c.percent) difference += " pp";
-      out += "| " + test.group + " | " + c.label + " | " + difference + " | " + format_plain(w.t, 2) + " | " +
-             format_plain(w.df, 1) + " | " + format_p(w.p) + " | " + format_plain(test.cohens_d, 2) + " |\n";
+    for (const std::string& cond : layout.conditions) {
+      bool any = false;
+      std::string row = "| " + method + " (" + layout.paper_label + ") | " + cond + " | |";
+      for (const std::string& m : layout.condition_metrics) {
+        const json* p = paper_cell(paper, method, cond, m);
+        any = any || p != nullptr;
+        if (p == nullptr) {
+          row += " — |";
+        } else {
+          Summary s;
+          s.mean = p->at("mean").get<double>();
+          s.sd = p->contains("sd") ? p->at("sd").get<double>() : kUndefinedStatistic;
+          add_cell(row, format_summary(s, column(m), false));
+        }
+      }
+      if (any) out += row + "\n";
     }
   }
-  if (!paper.is_null()) {
-    out += "\nRows marked (" + paper_label + ") are the paper's numbers, printed beside ours, not ours";
-    if (paper.contains("source")) out += ": " + paper.at("source").get<std::string>();
-    out += ".\n";
-    if (paper.contains("notes"))
-      for (const json& note : paper.at("notes")) out += "- " + note.get<std::string>() + "\n";
+  return out;
+}
+
+/// The across-conditions table (stability), with the paper's rows when given.
+std::string across_table(const Comparison& comparison, const MarkdownLayout& layout, const json& paper) {
+  std::string across_conditions;
+  for (const std::string& c : layout.conditions) across_conditions += (across_conditions.empty() ? "" : ", ") + c;
+  std::string out =
+      "\nAcross conditions (" + across_conditions + "): stability = sd of a run's returns over the conditions.\n\n";
+  out += "| method | n | stability (σ of return) |\n|---|---|---|\n";
+  for (const std::string& method : comparison.methods) {
+    const Cell* cell = comparison.find(method, kAcrossGroup, "stability");
+    if (cell != nullptr)
+      out += "| " + method + " | " + std::to_string(cell->summary.n) + " | " +
+             format_summary(cell->summary, column("stability"), true) + " |\n";
   }
+  if (!paper.is_null()) {
+    for (const std::string& method : comparison.methods) {
+      const json* p = paper_cell(paper, method, kAcrossGroup, "stability");
+      if (p != nullptr)
+        out += "| " + method + " (" + layout.paper_label + ") | | " +
+               format_value(p->at("mean").get<double>(), column("stability")) + " |\n";
+    }
+  }
+  return out;
+}
+
+/// One table of Welch tests for `method` against the baseline.
+std::string test_table(const Comparison& comparison, const std::string& method) {
+  std::string out = "\n" + method + " vs " + comparison.baseline +
+                    ": Welch's t-test (two-sided) of the difference of means; Cohen's d with the pooled sd.\n\n";
+  out += "| condition | metric | difference [95% CI] | t | df | p | d |\n|---|---|---|---|---|---|---|\n";
+  for (const MetricTest& test : comparison.tests) {
+    if (test.method != method) continue;
+    const MetricColumn& c = column(test.metric);
+    const WelchResult& w = test.welch;
+    std::string difference =
+        format_value(w.mean_difference, c) + " [" + format_value(w.ci95[0], c) + ", " + format_value(w.ci95[1], c) + "]";
+    if (c.percent) difference += " pp";
+    out += "| " + test.group + " | " + c.label + " | " + difference + " | " + format_plain(w.t, 2) + " | " +
+           format_plain(w.df, 1) + " | " + format_p(w.p) + " | " + format_plain(test.cohens_d, 2) + " |\n";
+  }
+  return out;
+}
+
+/// What the paper's rows are: the label, source and notes.
+std::string paper_footer(const MarkdownLayout& layout, const json& paper) {
+  std::string out = "\nRows marked (" + layout.paper_label + ") are the paper's numbers, printed beside ours, not ours";
+  if (paper.contains("source")) out += ": " + paper.at("source").get<std::string>();
+  out += ".\n";
+  if (paper.contains("notes"))
+    for (const json& note : paper.at("notes")) out += "- " + note.get<std::string>() + "\n";
+  return out;
+}
+
+}  // namespace
+
+std::string comparison_markdown(const Comparison& comparison, const json& paper) {
+  MarkdownLayout layout;
+  layout.paper_label = paper.is_null() ? "" : paper.value("label", std::string("paper"));
+  for (const std::string& g : comparison.groups)
+    if (g != kAcrossGroup) layout.conditions.push_back(g);
+  for (const std::string& m : comparison.metrics)
+    if (m != "stability") layout.condition_metrics.push_back(m);
+
+  std::string out = condition_table(comparison, layout);
+  if (!paper.is_null()) out += paper_condition_rows(comparison, layout, paper);
+  if (std::find(comparison.metrics.begin(), comparison.metrics.end(), "stability") != comparison.metrics.end()) {
+    out += across_table(comparison, layout, paper);
+  }
+  for (const std::string& method : comparison.methods) {
+    if (method != comparison.baseline) out += test_table(comparison, method);
+  }
+  if (!paper.is_null()) out += paper_footer(layout, paper);
   return out;
 }
 
