@@ -548,89 +548,25 @@ Eigen::MatrixXd CausalExplainer::measure(const rl::Env& env, const Eigen::Vector
   return effect;
 }
 
-Explanation CausalExplainer::explain(const rl::Env& env, const Eigen::VectorXd& values, const ExplainPolicy& policy,
-                                     Rng& rng) {
-  const auto start = Clock::now();
-  Explanation result;
-  result.outputs = policy.outputs;
-  const Eigen::MatrixXd effect = measure(env, values, policy, rng, result.action);
-  for (std::size_t o = 0; o < observed_.size(); ++o) {
-    const int index = observed_[o];
-    const scm::Variable& variable = scm_.variables[static_cast<std::size_t>(index)];
-    result.effects.push_back({variable.name, values(index), stepped_value(variable, values(index), steps_[o]),
-                              effect.row(static_cast<Eigen::Index>(o)).transpose()});
-  }
-  result.beta = effect;
+namespace {
+
+/// β: each output's column of effects L1-normalized (a column without effect stays 0).
+Eigen::MatrixXd normalized_effects(const Eigen::MatrixXd& effect) {
+  Eigen::MatrixXd beta = effect;
   for (Eigen::Index j = 0; j < effect.cols(); ++j) {
     const double norm = effect.col(j).sum();
-    if (norm > 0.0) result.beta.col(j) /= norm;
+    if (norm > 0.0) beta.col(j) /= norm;
   }
+  return beta;
+}
 
-  // The explained output: named, the event's, the chosen discrete action, or the largest
-  // effect relative to the dimension's range.
-  const std::string wanted = !options_.explained_action.empty() ? options_.explained_action
-                             : options_.event                  ? options_.event->action
-                                                               : std::string();
-  const auto named = std::find(result.outputs.begin(), result.outputs.end(), wanted);
-  if (!wanted.empty() && named != result.outputs.end()) {
-    result.explained_output = static_cast<int>(named - result.outputs.begin());
-  } else if (policy.discrete) {
-    result.action.maxCoeff(&result.explained_output);
-  } else {
-    Eigen::VectorXd relative = effect.colwise().sum().transpose();
-    for (Eigen::Index j = 0; j < relative.size() && j < static_cast<Eigen::Index>(spec_.action.size()); ++j) {
-      const double range = spec_.action[static_cast<std::size_t>(j)].high - spec_.action[static_cast<std::size_t>(j)].low;
-      if (std::isfinite(range) && range > 0.0) relative(j) /= range;
-    }
-    relative.maxCoeff(&result.explained_output);
-  }
-  const Eigen::Index column = result.explained_output;
-  std::vector<int> ranking(observed_.size());
-  std::iota(ranking.begin(), ranking.end(), 0);
-  std::stable_sort(ranking.begin(), ranking.end(),
-                   [&](int a, int b) { return result.beta(a, column) > result.beta(b, column); });
-  for (int o : ranking) {
-    if (static_cast<int>(result.top_causes.size()) == options_.top_causes || result.beta(o, column) <= 0.0) break;
-    result.top_causes.emplace_back(observed_names_[static_cast<std::size_t>(o)], result.beta(o, column));
-  }
-
-  for (Eigen::Index j = 0; j < result.action.size(); ++j)
-    result.decisions.push_back(policy.discrete && j > 0 ? result.decisions.front()
-                                                        : decision_name(policy, static_cast<int>(j), result.action));
-  if (policy.discrete) result.decisions.resize(1);
-  const std::string decision = policy.discrete ? result.decisions.front() : result.decisions[static_cast<std::size_t>(column)];
-
-  // The counterfactual: the smallest change of a top cause (in rank order) that changes the
-  // decision; when none does, the top cause at its neutral value.
-  Counterfactual& cf = result.counterfactual;
-  bool flipped = false;
-  for (std::size_t k = 0; k < result.top_causes.size() && !flipped; ++k) {
-    const int cause = ranking[k];
-    if (std::optional<Counterfactual> flip =
-            decision_flip(env, values, policy, cause, static_cast<int>(column), result.action, rng)) {
-      cf = *flip;
-      flipped = true;
-    }
-  }
-  if (!flipped && !result.top_causes.empty()) {
-    const int top = ranking.front();
-    const double value = values(observed_[static_cast<std::size_t>(top)]);
-    double neutral = neutral_value(top);
-    // A state already at the neutral value has no counterfactual there: use the step instead.
-    if (std::abs(neutral - value) <= 1e-12 * std::max(1.0, std::abs(value)))
-      neutral = stepped_value(scm_.variables[static_cast<std::size_t>(observed_[static_cast<std::size_t>(top)])], value,
-                              steps_[static_cast<std::size_t>(top)]);
-    cf = counterfactual(env, values, policy, observed_names_[static_cast<std::size_t>(top)], neutral,
-                        static_cast<int>(column), rng);
-    cf.decision = decision;
-  } else if (!flipped) {
-    cf.quantity = quantity_name(policy, static_cast<int>(column));
-    cf.before = cf.after = cf.after_lo = cf.after_hi = reported_quantity(policy, static_cast<int>(column), result.action(column));
-    cf.decision = decision;
-  }
-
-  // The sentence: the decision taken (every action dimension), its causes, and what would change it.
-  const bool probability = reports_event(policy, static_cast<int>(column)) || policy.discrete;
+/// The sentence: the decision taken on every action dimension, its causes, and what would
+/// change it (`flipped`: the counterfactual changes the decision). `probability`: the explained
+/// output reports a probability (an event or a discrete action).
+std::string explanation_sentence(const Explanation& result, const ExplainPolicy& policy, const std::string& decision,
+                                 bool flipped, bool probability) {
+  const Counterfactual& cf = result.counterfactual;
+  const auto column = static_cast<std::size_t>(result.explained_output);
   const auto show = [&](double q) { return probability ? format_percent(q) : sentence_number(q); };
   std::string sentence;
   if (policy.discrete) {
@@ -643,28 +579,117 @@ Explanation CausalExplainer::explain(const rl::Env& env, const Eigen::VectorXd& 
         sentence += " (" + result.outputs[j] + " " + signed_number(result.action(static_cast<Eigen::Index>(j))) + ")";
     }
   }
-  if (result.top_causes.empty()) {
-    sentence += ": no observed variable changes it";
+  if (result.top_causes.empty()) return sentence + ": no observed variable changes it";
+  sentence += "; " + decision + " driven by ";
+  for (std::size_t k = 0; k < result.top_causes.size(); ++k) {
+    if (k > 0) sentence += ", ";
+    sentence += result.top_causes[k].first + " (β=" + format_beta(result.top_causes[k].second) + ")";
+  }
+  if (!flipped) return sentence + "; no single cause changes it";
+  sentence += "; counterfactual: if " + cf.variable + " were " + sentence_number(cf.counterfactual) + " instead of " +
+              sentence_number(cf.value) + ", it would be " + cf.decision + " (";
+  if (!policy.discrete)
+    sentence += result.outputs[column] + " " + signed_number(cf.output_before) + " → " + signed_number(cf.output_after) +
+                (probability ? "; " : "");
+  if (probability) sentence += cf.quantity + " " + show(cf.before) + " → " + show(cf.after);
+  if (cf.noise_samples > 1) sentence += ", 95% interval " + show(cf.after_lo) + "–" + show(cf.after_hi);
+  return sentence + ")";
+}
+
+}  // namespace
+
+int CausalExplainer::explained_output(const Explanation& result, const ExplainPolicy& policy,
+                                      const Eigen::MatrixXd& effect) const {
+  // Named, the event's, the chosen discrete action, or the largest effect relative to the
+  // dimension's range.
+  const std::string wanted = !options_.explained_action.empty() ? options_.explained_action
+                             : options_.event                  ? options_.event->action
+                                                               : std::string();
+  const auto named = std::find(result.outputs.begin(), result.outputs.end(), wanted);
+  int column = 0;
+  if (!wanted.empty() && named != result.outputs.end()) {
+    column = static_cast<int>(named - result.outputs.begin());
+  } else if (policy.discrete) {
+    result.action.maxCoeff(&column);
   } else {
-    sentence += "; " + decision + " driven by ";
-    for (std::size_t k = 0; k < result.top_causes.size(); ++k) {
-      if (k > 0) sentence += ", ";
-      sentence += result.top_causes[k].first + " (β=" + format_beta(result.top_causes[k].second) + ")";
+    Eigen::VectorXd relative = effect.colwise().sum().transpose();
+    for (Eigen::Index j = 0; j < relative.size() && j < static_cast<Eigen::Index>(spec_.action.size()); ++j) {
+      const double range = spec_.action[static_cast<std::size_t>(j)].high - spec_.action[static_cast<std::size_t>(j)].low;
+      if (std::isfinite(range) && range > 0.0) relative(j) /= range;
     }
-    if (flipped) {
-      sentence += "; counterfactual: if " + cf.variable + " were " + sentence_number(cf.counterfactual) + " instead of " +
-                  sentence_number(cf.value) + ", it would be " + cf.decision + " (";
-      if (!policy.discrete)
-        sentence += result.outputs[static_cast<std::size_t>(column)] + " " + signed_number(cf.output_before) + " → " +
-                    signed_number(cf.output_after) + (probability ? "; " : "");
-      if (probability) sentence += cf.quantity + " " + show(cf.before) + " → " + show(cf.after);
-      if (cf.noise_samples > 1) sentence += ", 95% interval " + show(cf.after_lo) + "–" + show(cf.after_hi);
-      sentence += ")";
-    } else {
-      sentence += "; no single cause changes it";
+    relative.maxCoeff(&column);
+  }
+  return column;
+}
+
+std::vector<int> CausalExplainer::rank_causes(Explanation& result) const {
+  const Eigen::Index column = result.explained_output;
+  std::vector<int> ranking(observed_.size());
+  std::iota(ranking.begin(), ranking.end(), 0);
+  std::stable_sort(ranking.begin(), ranking.end(),
+                   [&](int a, int b) { return result.beta(a, column) > result.beta(b, column); });
+  for (int o : ranking) {
+    if (static_cast<int>(result.top_causes.size()) == options_.top_causes || result.beta(o, column) <= 0.0) break;
+    result.top_causes.emplace_back(observed_names_[static_cast<std::size_t>(o)], result.beta(o, column));
+  }
+  return ranking;
+}
+
+bool CausalExplainer::choose_counterfactual(const rl::Env& env, const Eigen::VectorXd& values,
+                                            const ExplainPolicy& policy, const std::vector<int>& ranking,
+                                            const std::string& decision, Rng& rng, Explanation& result) {
+  // The smallest change of a top cause (in rank order) that changes the decision; when none
+  // does, the top cause at its neutral value.
+  const int column = result.explained_output;
+  Counterfactual& cf = result.counterfactual;
+  for (std::size_t k = 0; k < result.top_causes.size(); ++k) {
+    if (std::optional<Counterfactual> flip = decision_flip(env, values, policy, ranking[k], column, result.action, rng)) {
+      cf = *flip;
+      return true;
     }
   }
-  result.sentence = sentence;
+  if (!result.top_causes.empty()) {
+    const auto top = static_cast<std::size_t>(ranking.front());
+    const double value = values(observed_[top]);
+    double neutral = neutral_value(ranking.front());
+    // A state already at the neutral value has no counterfactual there: use the step instead.
+    if (std::abs(neutral - value) <= 1e-12 * std::max(1.0, std::abs(value)))
+      neutral = stepped_value(scm_.variables[static_cast<std::size_t>(observed_[top])], value, steps_[top]);
+    cf = counterfactual(env, values, policy, observed_names_[top], neutral, column, rng);
+  } else {
+    cf.quantity = quantity_name(policy, column);
+    cf.before = cf.after = cf.after_lo = cf.after_hi = reported_quantity(policy, column, result.action(column));
+  }
+  cf.decision = decision;
+  return false;
+}
+
+Explanation CausalExplainer::explain(const rl::Env& env, const Eigen::VectorXd& values, const ExplainPolicy& policy,
+                                     Rng& rng) {
+  const auto start = Clock::now();
+  Explanation result;
+  result.outputs = policy.outputs;
+  const Eigen::MatrixXd effect = measure(env, values, policy, rng, result.action);
+  for (std::size_t o = 0; o < observed_.size(); ++o) {
+    const int index = observed_[o];
+    const scm::Variable& variable = scm_.variables[static_cast<std::size_t>(index)];
+    result.effects.push_back({variable.name, values(index), stepped_value(variable, values(index), steps_[o]),
+                              effect.row(static_cast<Eigen::Index>(o)).transpose()});
+  }
+  result.beta = normalized_effects(effect);
+  result.explained_output = explained_output(result, policy, effect);
+  const int column = result.explained_output;
+  const std::vector<int> ranking = rank_causes(result);
+
+  for (Eigen::Index j = 0; j < result.action.size(); ++j)
+    result.decisions.push_back(policy.discrete && j > 0 ? result.decisions.front()
+                                                        : decision_name(policy, static_cast<int>(j), result.action));
+  if (policy.discrete) result.decisions.resize(1);
+  const std::string decision = policy.discrete ? result.decisions.front() : result.decisions[static_cast<std::size_t>(column)];
+
+  const bool flipped = choose_counterfactual(env, values, policy, ranking, decision, rng, result);
+  const bool probability = reports_event(policy, column) || policy.discrete;
+  result.sentence = explanation_sentence(result, policy, decision, flipped, probability);
   result.seconds = seconds_since(start);
   ++timing_.explanations;
   return result;

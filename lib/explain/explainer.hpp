@@ -214,6 +214,14 @@ class CausalExplainer {
   bool reports_event(const ExplainPolicy& policy, int column) const;
   /// The decision outputs `outputs` read as for output `column` (discrete: the likeliest action).
   std::string decision_name(const ExplainPolicy& policy, int column, const Eigen::VectorXd& outputs) const;
+  /// The output an explanation's sentence is about (explain's step 2).
+  int explained_output(const Explanation& result, const ExplainPolicy& policy, const Eigen::MatrixXd& effect) const;
+  /// The observed variables by β of the explained output, largest first; fills result.top_causes.
+  std::vector<int> rank_causes(Explanation& result) const;
+  /// Sets result.counterfactual; true when it changes the decision (a flip was found).
+  bool choose_counterfactual(const rl::Env& env, const Eigen::VectorXd& values, const ExplainPolicy& policy,
+                             const std::vector<int>& ranking, const std::string& decision, Rng& rng,
+                             Explanation& result);
   /// The smallest change of observed variable `observed` that changes the decision of output
   /// `column`, if any within the search.
   std::optional<Counterfactual> decision_flip(const rl::Env& env, const Eigen::VectorXd& values,
