@@ -125,6 +125,68 @@ std::size_t best_trial(const std::vector<LambdaTrial>& trials) {
       trials.begin());
 }
 
+/// InputError unless λ can be tuned on `env` with `tune`: the objective needs a ground-truth SCM
+/// (CFS) and a reference controller (the normalized return), a trial at least one rollout.
+void check_tunable(const rl::Env& env, const rl::ExperimentConfig& config, const rl::TuneConfig& tune,
+                   const std::string& file) {
+  if (!env.ground_truth_scm() || !env.reference_action()) {
+    throw InputError(file, "/env/name",
+                     "an env with a ground-truth SCM and a reference controller to tune λ against, but '" +
+                         config.env.name + "' has " + (env.ground_truth_scm() ? "no reference controller" : "no SCM"));
+  }
+  if (tune.steps < config.batch_size()) {
+    throw InputError(file, "/tune/steps",
+                     "at least one rollout of /train/num_envs x /ppo/num_steps = " + std::to_string(config.batch_size()) +
+                         " steps");
+  }
+}
+
+/// The normalized return's end points, the reference controller's and a random policy's
+/// returns, on the very episodes every trial is evaluated on.
+void measure_return_range(rl::Env& env, const rl::ExperimentConfig& config, const rl::TuneConfig& tune,
+                          LambdaTuningResult& result) {
+  result.eval_seed = config.train.seed + 1;
+  const EvalOptions episodes{tune.episodes, result.eval_seed, config.ppo.gamma};
+  ReferenceAgent reference(env);
+  RandomAgent random(result.eval_seed);
+  result.reference_return = evaluate(env, reference, episodes).returns.mean;
+  result.random_return = evaluate(env, random, episodes).returns.mean;
+  if (!(result.reference_return > result.random_return)) {
+    throw std::runtime_error("λ tuning: the reference controller's return (" + format_number(result.reference_return) +
+                             ") is not above the random policy's (" + format_number(result.random_return) +
+                             "), so the normalized return is undefined");
+  }
+}
+
+/// Trains and evaluates trial `k` at `lambda` (from scratch: an unfinished run of it is
+/// deleted) and computes its objective.
+LambdaTrial run_trial(int k, double lambda, const json& resolved, const std::string& file,
+                      const LambdaTuningResult& result, const rl::TrainingRunOptions& trial_options) {
+  const rl::TuneConfig& tune = result.tune;
+  const auto started = std::chrono::steady_clock::now();
+  LambdaTrial trial;
+  trial.k = k;
+  trial.lambda = lambda;
+  const std::filesystem::path trial_dir = result.dir / ("trial-" + std::to_string(trial.k));
+  if (std::filesystem::exists(trial_dir)) {
+    spdlog::info("trial {}: deleting the unfinished run {} to run it again", trial.k, trial_dir.string());
+    std::filesystem::remove_all(trial_dir);
+  }
+  json trial_config = with_lambda(resolved, trial.lambda);
+  trial_config["train"]["total_steps"] = tune.steps;
+  trial_config["train"]["checkpoint_every"] = 0;  // a killed trial re-runs from scratch anyway
+  const rl::TrainingRunResult run = rl::start_training(trial_config, file, trial_dir, trial_options);
+
+  evaluate_trial(run.run, tune.episodes, result.eval_seed, trial);
+  trial.normalized_return = (trial.return_mean - result.random_return) / (result.reference_return - result.random_return);
+  trial.objective = -trial.normalized_return + tune.gamma * (1.0 - trial.cfs);
+  trial.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  if (!std::isfinite(trial.objective)) {
+    throw std::runtime_error("λ tuning: trial " + std::to_string(trial.k) + " has a non-finite objective");
+  }
+  return trial;
+}
+
 }  // namespace
 
 json with_lambda(json resolved, double lambda) {
@@ -139,32 +201,11 @@ LambdaTuningResult tune_lambda(const json& resolved, const std::string& file, co
   result.tune = rl::parse_tune_section(resolved, file);
   const rl::TuneConfig& tune = result.tune;
   const std::unique_ptr<rl::Env> env = rl::make_experiment_env(config);
-  if (!env->ground_truth_scm() || !env->reference_action()) {
-    throw InputError(file, "/env/name",
-                     "an env with a ground-truth SCM and a reference controller to tune λ against, but '" +
-                         config.env.name + "' has " + (env->ground_truth_scm() ? "no reference controller" : "no SCM"));
-  }
-  if (tune.steps < config.batch_size()) {
-    throw InputError(file, "/tune/steps",
-                     "at least one rollout of /train/num_envs x /ppo/num_steps = " + std::to_string(config.batch_size()) +
-                         " steps");
-  }
+  check_tunable(*env, config, tune, file);
   result.dir = out / "tuning";
   std::filesystem::create_directories(result.dir);
   check_or_record_config(result.dir / "config.json", resolved);
-
-  // The normalization's end points, on the very episodes every trial is evaluated on.
-  result.eval_seed = config.train.seed + 1;
-  const EvalOptions episodes{tune.episodes, result.eval_seed, config.ppo.gamma};
-  ReferenceAgent reference(*env);
-  RandomAgent random(result.eval_seed);
-  result.reference_return = evaluate(*env, reference, episodes).returns.mean;
-  result.random_return = evaluate(*env, random, episodes).returns.mean;
-  if (!(result.reference_return > result.random_return)) {
-    throw std::runtime_error("λ tuning: the reference controller's return (" + format_number(result.reference_return) +
-                             ") is not above the random policy's (" + format_number(result.random_return) +
-                             "), so the normalized return is undefined");
-  }
+  measure_return_range(*env, config, tune, result);
   spdlog::info("λ tuning in {}: {} trials of {} steps, λ in [{}, {}]; reference return {:.3f}, random {:.3f}",
                result.dir.string(), tune.trials, tune.steps, tune.lambda_min, tune.lambda_max,
                result.reference_return, result.random_return);
@@ -181,28 +222,9 @@ LambdaTuningResult tune_lambda(const json& resolved, const std::string& file, co
   while (result.trials.size() < static_cast<std::size_t>(tune.trials)) {
     std::vector<rl::BayesObservation> observations;
     for (const LambdaTrial& done : result.trials) observations.push_back({done.lambda, done.objective});
-    const auto started = std::chrono::steady_clock::now();
-    LambdaTrial trial;
-    trial.k = static_cast<int>(result.trials.size()) + 1;
-    trial.lambda = rl::propose_next(observations, tune.lambda_min, tune.lambda_max, bayes);
-    const std::filesystem::path trial_dir = result.dir / ("trial-" + std::to_string(trial.k));
-    if (std::filesystem::exists(trial_dir)) {
-      spdlog::info("trial {}: deleting the unfinished run {} to run it again", trial.k, trial_dir.string());
-      std::filesystem::remove_all(trial_dir);
-    }
-    json trial_config = with_lambda(resolved, trial.lambda);
-    trial_config["train"]["total_steps"] = tune.steps;
-    trial_config["train"]["checkpoint_every"] = 0;  // a killed trial re-runs from scratch anyway
-    const rl::TrainingRunResult run = rl::start_training(trial_config, file, trial_dir, trial_options);
-
-    evaluate_trial(run.run, tune.episodes, result.eval_seed, trial);
-    trial.normalized_return =
-        (trial.return_mean - result.random_return) / (result.reference_return - result.random_return);
-    trial.objective = -trial.normalized_return + tune.gamma * (1.0 - trial.cfs);
-    trial.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-    if (!std::isfinite(trial.objective)) {
-      throw std::runtime_error("λ tuning: trial " + std::to_string(trial.k) + " has a non-finite objective");
-    }
+    const double lambda = rl::propose_next(observations, tune.lambda_min, tune.lambda_max, bayes);
+    const LambdaTrial trial =
+        run_trial(static_cast<int>(result.trials.size()) + 1, lambda, resolved, file, result, trial_options);
     result.trials.push_back(trial);
     result.best = best_trial(result.trials);
     write_trials(table, result.trials);

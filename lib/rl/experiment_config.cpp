@@ -119,62 +119,83 @@ TuneConfig parse_tune_section(const json& resolved, const std::string& file) {
   return tune;
 }
 
-ExperimentConfig parse_experiment(const json& resolved, const std::string& file) {
-  ExperimentConfig config;
-  config.resolved = resolved;
-  config.file = file;
-  config.env.name = json_at<std::string>(resolved, "/env/name", file);
-  config.env.condition = json_at<std::string>(resolved, "/env/condition", file);
-  config.env.options = json_at<json>(resolved, "/env/options", file);
+namespace {
 
-  config.train.total_steps = json_at<std::int64_t>(resolved, "/train/total_steps", file);
-  config.train.num_envs = json_at<int>(resolved, "/train/num_envs", file);
-  config.train.seed = json_at<std::uint64_t>(resolved, "/train/seed", file);
-  config.train.checkpoint_every = json_at<std::int64_t>(resolved, "/train/checkpoint_every", file);
+/// Reads each field from the resolved document as its own type: read(field, "/pointer").
+class FieldReader {
+ public:
+  FieldReader(const json& resolved, const std::string& file) : resolved_(resolved), file_(file) {}
+  template <class T>
+  void operator()(T& field, std::string_view pointer) const {
+    field = json_at<T>(resolved_, pointer, file_);
+  }
+  template <class T>
+  T get(std::string_view pointer) const {
+    return json_at<T>(resolved_, pointer, file_);
+  }
 
-  PpoConfig& ppo = config.ppo;
-  ppo.learning_rate = json_at<double>(resolved, "/ppo/learning_rate", file);
-  ppo.anneal_lr = json_at<bool>(resolved, "/ppo/anneal_lr", file);
-  ppo.gamma = json_at<double>(resolved, "/ppo/gamma", file);
-  ppo.gae_lambda = json_at<double>(resolved, "/ppo/gae_lambda", file);
-  ppo.num_steps = json_at<int>(resolved, "/ppo/num_steps", file);
-  ppo.num_minibatches = json_at<int>(resolved, "/ppo/num_minibatches", file);
-  ppo.update_epochs = json_at<int>(resolved, "/ppo/update_epochs", file);
-  ppo.norm_adv = json_at<bool>(resolved, "/ppo/norm_adv", file);
-  ppo.clip_coef = json_at<double>(resolved, "/ppo/clip_coef", file);
-  ppo.anneal_clip = json_at<bool>(resolved, "/ppo/anneal_clip", file);
-  ppo.clip_vloss = json_at<bool>(resolved, "/ppo/clip_vloss", file);
-  ppo.ent_coef = json_at<double>(resolved, "/ppo/ent_coef", file);
-  ppo.vf_coef = json_at<double>(resolved, "/ppo/vf_coef", file);
-  ppo.max_grad_norm = json_at<double>(resolved, "/ppo/max_grad_norm", file);
-  ppo.target_kl = json_at<double>(resolved, "/ppo/target_kl", file);
-  ppo.norm_obs = json_at<bool>(resolved, "/ppo/norm_obs", file);
-  ppo.norm_reward = json_at<bool>(resolved, "/ppo/norm_reward", file);
-  ppo.adam_eps = json_at<double>(resolved, "/ppo/adam_eps", file);
-  ppo.seq_len = json_at<int>(resolved, "/policy/seq_len", file);
+ private:
+  const json& resolved_;
+  const std::string& file_;
+};
 
-  PolicyDef& policy = config.policy;
-  policy.kind = json_at<std::string>(resolved, "/policy/type", file) == "gru" ? PolicyKind::gru : PolicyKind::mlp;
+void read_env_and_train(const FieldReader& read, ExperimentConfig& config) {
+  read(config.env.name, "/env/name");
+  read(config.env.condition, "/env/condition");
+  read(config.env.options, "/env/options");
+  read(config.train.total_steps, "/train/total_steps");
+  read(config.train.num_envs, "/train/num_envs");
+  read(config.train.seed, "/train/seed");
+  read(config.train.checkpoint_every, "/train/checkpoint_every");
+  read(config.eval.episodes, "/eval/episodes");
+  read(config.eval.deterministic, "/eval/deterministic");
+}
+
+void read_ppo(const FieldReader& read, PpoConfig& ppo) {
+  read(ppo.learning_rate, "/ppo/learning_rate");
+  read(ppo.anneal_lr, "/ppo/anneal_lr");
+  read(ppo.gamma, "/ppo/gamma");
+  read(ppo.gae_lambda, "/ppo/gae_lambda");
+  read(ppo.num_steps, "/ppo/num_steps");
+  read(ppo.num_minibatches, "/ppo/num_minibatches");
+  read(ppo.update_epochs, "/ppo/update_epochs");
+  read(ppo.norm_adv, "/ppo/norm_adv");
+  read(ppo.clip_coef, "/ppo/clip_coef");
+  read(ppo.anneal_clip, "/ppo/anneal_clip");
+  read(ppo.clip_vloss, "/ppo/clip_vloss");
+  read(ppo.ent_coef, "/ppo/ent_coef");
+  read(ppo.vf_coef, "/ppo/vf_coef");
+  read(ppo.max_grad_norm, "/ppo/max_grad_norm");
+  read(ppo.target_kl, "/ppo/target_kl");
+  read(ppo.norm_obs, "/ppo/norm_obs");
+  read(ppo.norm_reward, "/ppo/norm_reward");
+  read(ppo.adam_eps, "/ppo/adam_eps");
+  read(ppo.seq_len, "/policy/seq_len");
+}
+
+void read_policy(const FieldReader& read, PolicyDef& policy) {
+  policy.kind = read.get<std::string>("/policy/type") == "gru" ? PolicyKind::gru : PolicyKind::mlp;
   policy.hidden.clear();
-  for (const std::int64_t width : json_at<std::vector<std::int64_t>>(resolved, "/policy/hidden", file)) {
+  for (const std::int64_t width : read.get<std::vector<std::int64_t>>("/policy/hidden")) {
     policy.hidden.push_back(static_cast<Eigen::Index>(width));
   }
-  policy.activation = *nn::activation_from_name(json_at<std::string>(resolved, "/policy/activation", file));
-  policy.gru_layers = json_at<int>(resolved, "/policy/gru_layers", file);
-  policy.gru_units = json_at<Eigen::Index>(resolved, "/policy/gru_units", file);
-  policy.init_log_std = json_at<double>(resolved, "/policy/init_log_std", file);
-  policy.precision =
-      json_at<std::string>(resolved, "/policy/precision", file) == "float64" ? Precision::float64 : Precision::float32;
+  policy.activation = *nn::activation_from_name(read.get<std::string>("/policy/activation"));
+  read(policy.gru_layers, "/policy/gru_layers");
+  read(policy.gru_units, "/policy/gru_units");
+  read(policy.init_log_std, "/policy/init_log_std");
+  policy.precision = read.get<std::string>("/policy/precision") == "float64" ? Precision::float64 : Precision::float32;
+}
 
-  config.eval.episodes = json_at<int>(resolved, "/eval/episodes", file);
-  config.eval.deterministic = json_at<bool>(resolved, "/eval/deterministic", file);
-
+/// InputError unless a rollout fits the run and cuts into whole minibatches (of samples, or
+/// of BPTT chunks for a recurrent policy).
+void check_batch_shape(const ExperimentConfig& config, const std::string& file) {
+  const PpoConfig& ppo = config.ppo;
   if (config.batch_size() > config.train.total_steps) {
     throw InputError(file, "/train/total_steps",
                      "at least one rollout of /train/num_envs x /ppo/num_steps = " +
                          std::to_string(config.batch_size()) + " steps");
   }
-  if (policy.kind == PolicyKind::gru) {
+  if (config.policy.kind == PolicyKind::gru) {
     if (ppo.num_steps % ppo.seq_len != 0) {
       throw InputError(file, "/policy/seq_len", "a divisor of /ppo/num_steps (" + std::to_string(ppo.num_steps) + ")");
     }
@@ -188,6 +209,19 @@ ExperimentConfig parse_experiment(const json& resolved, const std::string& file)
     throw InputError(file, "/ppo/num_minibatches",
                      "a divisor of the batch size num_envs x num_steps = " + std::to_string(config.batch_size()));
   }
+}
+
+}  // namespace
+
+ExperimentConfig parse_experiment(const json& resolved, const std::string& file) {
+  ExperimentConfig config;
+  config.resolved = resolved;
+  config.file = file;
+  const FieldReader read(resolved, file);
+  read_env_and_train(read, config);
+  read_ppo(read, config.ppo);
+  read_policy(read, config.policy);
+  check_batch_shape(config, file);
   return config;
 }
 

@@ -40,7 +40,7 @@ const Eigen::MatrixXd& VectorEnv::reset() {
   return obs_;
 }
 
-void VectorEnv::step(const Eigen::MatrixXd& actions, VectorStep& out, std::vector<EpisodeRecord>& finished) {
+void VectorEnv::prepare_step(const Eigen::MatrixXd& actions, VectorStep& out) const {
   const auto n = static_cast<Eigen::Index>(envs_.size());
   const int action_size = spec().action_size();
   if (actions.rows() != n || actions.cols() != action_size) {
@@ -57,51 +57,57 @@ void VectorEnv::step(const Eigen::MatrixXd& actions, VectorStep& out, std::vecto
   out.terminated.assign(static_cast<std::size_t>(n), false);
   out.truncated.assign(static_cast<std::size_t>(n), false);
   out.success.assign(static_cast<std::size_t>(n), false);
-  std::vector<char> ended(static_cast<std::size_t>(n), 0);
+}
 
-  auto step_range = [&](std::size_t begin, std::size_t end) {
-    Eigen::VectorXd action(action_size);
-    for (std::size_t i = begin; i < end; ++i) {
-      const auto row = static_cast<Eigen::Index>(i);
-      Env& env = *envs_[i];
-      if (scm_size_ > 0) out.scm_values.row(row) = env.scm_values().transpose();
-      action = actions.row(row).transpose();
-      Step result = env.step(action);
-      actions_since_reset_[i].insert(actions_since_reset_[i].end(), action.data(), action.data() + action_size);
-      episode_returns_[i] += result.reward;
-      episode_costs_[i] += result.cost;
-      ++episode_lengths_[i];
-      out.rewards(row) = result.reward;
-      out.costs(row) = result.cost;
-      out.terminated[i] = result.terminated;
-      out.truncated[i] = result.truncated;
-      out.success[i] = result.success;
-      if (result.terminated || result.truncated) {
-        ended[i] = 1;
-        out.final_obs.row(row) = result.obs.transpose();
-      } else {
-        obs_.row(row) = result.obs.transpose();
-      }
-    }
-  };
+bool VectorEnv::step_env(std::size_t index, const Eigen::MatrixXd& actions, VectorStep& out) {
+  const auto row = static_cast<Eigen::Index>(index);
+  Env& env = *envs_[index];
+  if (scm_size_ > 0) out.scm_values.row(row) = env.scm_values().transpose();
+  const Eigen::VectorXd action = actions.row(row).transpose();
+  const Step result = env.step(action);
+  actions_since_reset_[index].insert(actions_since_reset_[index].end(), action.data(), action.data() + action.size());
+  episode_returns_[index] += result.reward;
+  episode_costs_[index] += result.cost;
+  ++episode_lengths_[index];
+  out.rewards(row) = result.reward;
+  out.costs(row) = result.cost;
+  out.terminated[index] = result.terminated;
+  out.truncated[index] = result.truncated;
+  out.success[index] = result.success;
+  if (result.terminated || result.truncated) {
+    out.final_obs.row(row) = result.obs.transpose();
+    return true;
+  }
+  obs_.row(row) = result.obs.transpose();
+  return false;
+}
+
+void VectorEnv::run_steps(const std::function<void(std::size_t, std::size_t)>& step_range) {
   // Waking the workers costs microseconds: worth it for a physics engine, not for CartPole's
   // few flops. The first steps run inline and are timed to decide (results are the same either
   // way: each env writes only its own rows).
   if (pool_ != nullptr && use_pool_) {
     pool_->parallel_for(envs_.size(), step_range);
-  } else {
-    const auto started = std::chrono::steady_clock::now();
-    step_range(0, envs_.size());
-    if (pool_ != nullptr && timed_steps_ < kTimedSteps) {
-      timed_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-      if (++timed_steps_ == kTimedSteps) use_pool_ = timed_seconds_ / kTimedSteps > kParallelStepSeconds;
-    }
+    return;
   }
+  const auto started = std::chrono::steady_clock::now();
+  step_range(0, envs_.size());
+  if (pool_ != nullptr && timed_steps_ < kTimedSteps) {
+    timed_seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    if (++timed_steps_ == kTimedSteps) use_pool_ = timed_seconds_ / kTimedSteps > kParallelStepSeconds;
+  }
+}
 
+void VectorEnv::step(const Eigen::MatrixXd& actions, VectorStep& out, std::vector<EpisodeRecord>& finished) {
+  prepare_step(actions, out);
+  ended_.assign(envs_.size(), 0);
+  run_steps([&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) ended_[i] = step_env(i, actions, out) ? 1 : 0;
+  });
   // Bookkeeping in env order on the calling thread, so `finished` has a deterministic order;
   // resets run here too (cheap next to the step, and keeps episode counters single-threaded).
   for (std::size_t i = 0; i < envs_.size(); ++i) {
-    if (!ended[i]) continue;
+    if (!ended_[i]) continue;
     finished.push_back({i, episode_returns_[i], episode_costs_[i], episode_lengths_[i], out.success[i],
                         static_cast<bool>(out.terminated[i])});
     ++episodes_[i];

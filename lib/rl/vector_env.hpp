@@ -4,6 +4,7 @@
 /// with a seed derived from (base seed, env index, episode number of that env). The result for a
 /// seed does not depend on the thread count: each env writes only its own rows.
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -74,6 +75,13 @@ class VectorEnv {
 
  private:
   void reset_env(std::size_t index);
+  /// Checks the actions' shape and sizes `out` for this step.
+  void prepare_step(const Eigen::MatrixXd& actions, VectorStep& out) const;
+  /// Steps env `index` with its row of `actions`, writing its row of `out`; true when its
+  /// episode ended (the final observation is then in out.final_obs).
+  bool step_env(std::size_t index, const Eigen::MatrixXd& actions, VectorStep& out);
+  /// Runs step_range over every env, inline or on the pool (decided by timing the first steps).
+  void run_steps(const std::function<void(std::size_t, std::size_t)>& step_range);
 
   std::vector<std::unique_ptr<Env>> envs_;
   std::uint64_t base_seed_;
@@ -91,6 +99,7 @@ class VectorEnv {
   int timed_steps_ = 0;
   double timed_seconds_ = 0.0;
   bool use_pool_ = false;
+  std::vector<char> ended_;  // per env: its episode ended in this step
 };
 
 }  // namespace cpo::rl
