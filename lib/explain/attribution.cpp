@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <stdexcept>
 #include <cmath>
 #include <set>
 
@@ -171,10 +172,13 @@ scm::Scm ground_truth_scm(const rl::Env& env) {
 }
 
 CfsReport measure_cfs(rl::Env& env, const ExplainPolicy& policy, Agent& agent, const CfsRunOptions& options,
-                      const std::string& source) {
+                      const std::string& source, const PostHocExplainer* post_hoc) {
   const auto start = std::chrono::steady_clock::now();
   CausalExplainer explainer(ground_truth_scm(env), env.spec(), options.explainer);
   const ExplainPolicy reference = scm_controller_policy(explainer.scm(), env.spec());
+  if (post_hoc != nullptr && post_hoc->observed_variables() != explainer.observed_variables()) {
+    throw std::invalid_argument("measure_cfs: the post-hoc explainer's rows are not the env's observed variables");
+  }
   Rng noise = Rng::stream(options.seed, 0x63f5);
   const auto variables = static_cast<Eigen::Index>(explainer.observed_variables().size());
   Eigen::MatrixXd policy_sum = Eigen::MatrixXd::Zero(variables, static_cast<Eigen::Index>(policy.outputs.size()));
@@ -187,7 +191,8 @@ CfsReport measure_cfs(rl::Env& env, const ExplainPolicy& policy, Agent& agent, c
     for (int t = 0;; ++t) {
       if (t % options.state_stride == 0) {
         const Eigen::VectorXd values = env.scm_values();
-        policy_sum += explainer.effects(env, values, policy, noise);
+        policy_sum += post_hoc != nullptr ? post_hoc->attribution(policy, obs, noise)
+                                          : explainer.effects(env, values, policy, noise);
         truth_sum += explainer.effects(env, values, reference, noise);
         ++report.states;
       }

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "explain/explainer.hpp"
+#include "explain/post_hoc.hpp"
 
 namespace cpo::explain {
 
@@ -88,8 +89,10 @@ struct CfsReport {
 /// the agent acts on it, extracts the causal effects of `policy` (the view of the agent's
 /// decisions, e.g. PolicyAgent::explain_policy()) and of the env's reference controller (the
 /// action mechanisms of its ground-truth SCM), averaging each into an attribution matrix;
-/// returns both and their CFS. `source` labels the policy's matrix.
+/// returns both and their CFS. `source` labels the policy's matrix. With `post_hoc`, the
+/// policy's attributions at those states are that explainer's (KernelSHAP or LIME, at the
+/// agent's observation) instead of the causal effects; E_SCM is the causal extraction either way.
 CfsReport measure_cfs(rl::Env& env, const ExplainPolicy& policy, Agent& agent, const CfsRunOptions& options,
-                      const std::string& source);
+                      const std::string& source, const PostHocExplainer* post_hoc = nullptr);
 
 }  // namespace cpo::explain

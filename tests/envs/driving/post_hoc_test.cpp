@@ -97,3 +97,38 @@ TEST(DrivingPostHoc, RefusesABackgroundSmallerThanK) {
 
 }  // namespace
 }  // namespace cpo::envs::driving
+
+namespace cpo::envs::driving {
+namespace {
+
+TEST(DrivingPostHoc, CfsOfAPostHocExplanationIsScoredAgainstTheSameTruth) {
+  DrivingEnv env;
+  const rl::EnvSpec& spec = env.spec();
+  const Eigen::Index fog = column_of(spec, "visibility_reading");
+  // A policy that brakes on the visibility reading alone: its SHAP attribution is all on
+  // fog_density, which the reference's decisions do not depend on, so its CFS is low.
+  const explain::ExplainPolicy policy = explain::observation_policy(
+      [=](const Eigen::VectorXd& obs) {
+        Eigen::VectorXd action(2);
+        action << 0.0, std::tanh(0.05 * obs(fog) - 1.0);
+        return action;
+      },
+      {"steer", "accel"});
+  ReferenceActor actor;
+  const explain::CausalExplainer causal(explain::ground_truth_scm(env), spec);
+  const explain::PostHocExplainer shap(explain::ExplainerKind::shap, spec, causal.observed_variables(),
+                                       explain::rollout_observations(env, actor, 2, 1));
+  explain::CfsRunOptions options;
+  options.episodes = 1;
+  const explain::CfsReport post_hoc = explain::measure_cfs(env, policy, actor, options, "shap:fog", &shap);
+  const explain::CfsReport causal_report = explain::measure_cfs(env, policy, actor, options, "causal:fog");
+  EXPECT_EQ(post_hoc.states, causal_report.states);
+  EXPECT_EQ(post_hoc.truth.values, causal_report.truth.values);  // the same E_SCM
+  const auto& rows = post_hoc.policy.variables;
+  const auto fog_row = std::find(rows.begin(), rows.end(), "fog_density") - rows.begin();
+  EXPECT_NEAR(post_hoc.policy.values(fog_row, 1), 1.0, 1e-9);  // all of accel's mass on the cue
+  EXPECT_LT(post_hoc.cfs.cfs, 0.3);
+}
+
+}  // namespace
+}  // namespace cpo::envs::driving
