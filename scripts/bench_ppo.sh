@@ -11,6 +11,11 @@
 #          peer's hyper-parameters, 20 epochs), 100k steps on 2 threads x 5 seeds: wall seconds (goal <= 1.5 s)
 #          and the deterministic return over 100 episodes (goal >= 475)
 #        scripts/bench_ppo.sh --gru            issue 13 goal 4: configs/paper_gru_ppo.json throughput, 2 threads
+#        scripts/bench_ppo.sh --pendulum-rltools [RLTOOLS_BENCH]   issue 13 goal 1: configs/pendulum_ppo_rltools.json
+#          (RLtools' Pendulum PPO hyper-parameters), 5 seeds x 300k steps on 1 thread: wall seconds of training and
+#          the deterministic return over 100 episodes (goal >= -250 each); with RLTOOLS_BENCH (RLtools' own
+#          rl_environments_pendulum_ppo_benchmark, built outside the repository, docs/pendulum-vs-rltools.md) it
+#          runs beside each seed, alternately, and the ratio of the median training times is printed (goal <= 1.0)
 # Env: CPO_BUILD_DIR (default build), BENCH_OUT (default runs/bench_ppo-<UTC time>), BENCH_THREADS (2).
 # Exit status: 0 when every goal is met, 1 otherwise.
 set -euo pipefail
@@ -25,6 +30,49 @@ paper_steps=8192
 mode="${1:-}"
 if [[ "$mode" == "--driving-loop" ]]; then
   "${CPO_BUILD_DIR:-$root/build}/bin/bench_driving_ppo_loop" --benchmark_counters_tabular=true
+  exit $?
+fi
+if [[ "$mode" == "--pendulum-rltools" ]]; then
+  mkdir -p "$out"
+  peer="${2:-}"
+  fail=0
+  : >"$out/pendulum_rltools.tsv"
+  for seed in 1 2 3 4 5; do
+    run="$out/pendulum_rltools-seed$seed"
+    start=$(date +%s.%N)
+    "$bin/cpo-train" --config "$root/configs/pendulum_ppo_rltools.json" --seed "$seed" --threads 1 --out "$run" \
+      --json --log-level warn >"$run.train.json"
+    end=$(date +%s.%N)
+    "$bin/cpo-eval" --run "$run" --episodes 100 --deterministic --json --log-level warn >"$run.eval.json"
+    peer_seconds=""
+    if [[ -n "$peer" ]]; then
+      # RLtools prints "Time: 5.986s" for its training loop (its final 1000-episode evaluation is not timed).
+      peer_seconds="$("$peer" | sed -n 's/^Time: \([0-9.]*\)s$/\1/p')"
+    fi
+    python3 - "$run.train.json" "$run.eval.json" "$start" "$end" "$seed" "$peer_seconds" "$out/pendulum_rltools.tsv" <<'PY'
+import json, sys
+t = json.load(open(sys.argv[1])); e = json.load(open(sys.argv[2]))
+wall = float(sys.argv[4]) - float(sys.argv[3]); peer = sys.argv[6]
+ok = e['return']['mean'] >= -250
+print('pendulum_rltools seed %s: %.2f s wall (process), %.0f env steps/s (loop), return %.1f %s%s' % (
+    sys.argv[5], wall, t['sps'], e['return']['mean'], 'met' if ok else 'MISSED',
+    ('; RLtools %.2f s' % float(peer)) if peer else ''))
+open(sys.argv[7], 'a').write('%s\t%.3f\t%.1f\t%s\n' % (sys.argv[5], wall, e['return']['mean'], peer or 'nan'))
+PY
+  done
+  python3 - "$out/pendulum_rltools.tsv" <<'PY'
+import statistics, sys
+rows = [l.split('\t') for l in open(sys.argv[1]).read().split('\n') if l]
+ours = statistics.median(float(r[1]) for r in rows)
+missed = sum(float(r[2]) < -250 for r in rows)
+peer = [float(r[3]) for r in rows if r[3] != 'nan']
+line = 'pendulum_rltools: median %.2f s to a solved policy' % ours
+if peer:
+    line += ', RLtools median %.2f s: ratio %.2f (goal <= 1.0: %s)' % (statistics.median(peer), ours / statistics.median(peer),
+                                                                    'met' if ours <= statistics.median(peer) else 'MISSED')
+print(line); print('seeds below -250: %d' % missed)
+sys.exit(1 if missed or (peer and ours > statistics.median(peer)) else 0)
+PY
   exit $?
 fi
 if [[ "$mode" == "--cartpole-peer" || "$mode" == "--gru" ]]; then
