@@ -69,6 +69,9 @@ include(cmake/CpoModules.cmake)
 # The core library, one module per lib/ folder (lower modules first). Apps and tests link cpo::cpo.
 cpo_module(core    DEPS nlohmann_json::nlohmann_json spdlog::spdlog Eigen3::Eigen Threads::Threads CLI11::CLI11)
 cpo_module(nn      DEPS cpo_core)
+# Adam's per-element loop vectorizes only when std::sqrt need not set errno (sqrt of a second
+# moment is never negative); the operations, hence the values, are the same (issue 13).
+set_source_files_properties(${PROJECT_SOURCE_DIR}/lib/nn/optim.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
 cpo_module(scm     DEPS cpo_nn)
 cpo_module(rl      DEPS cpo_scm)
 cpo_module(explain DEPS cpo_rl)

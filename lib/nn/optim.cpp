@@ -29,7 +29,8 @@ void Adam::step(std::span<Parameter* const> params) {
     if (p.grad.rows() != m.rows() || p.grad.cols() != m.cols() || p.value.size() != m.size())
       throw std::invalid_argument("cpo::nn::Adam::step: gradient of " + p.name + " has the wrong shape");
     // One pass over the four arrays (three Eigen statements made three): the same operations
-    // per element in the same order, so the same values (the build contracts no FMAs).
+    // per element in the same order, so the same values (the build contracts no FMAs). The
+    // compiler vectorizes it (CMakeLists.txt builds this file with -fno-math-errno).
     const double b1 = def.beta1, b2 = def.beta2, c1 = 1.0 - def.beta1, c2 = 1.0 - def.beta2, eps = def.eps;
     const double* g = p.grad.data();
     double* mp = m.data();

@@ -237,10 +237,14 @@ struct TapeOps {
       case Op::slice_rows:
         if (Matrix* da = dense_grad(tape, n.a)) da->middleRows(n.i0, n.i1) += g;
         return;
-      case Op::log_softmax:  // d/dx_j = g_j - softmax_j Σ_k g_k
+      case Op::log_softmax: {  // d/dx_j = g_j - softmax_j Σ_k g_k
+        // exp into its own array first: inside the broadcast product Eigen would evaluate it
+        // one scalar libm call at a time (the Replicate has no packet access).
         n.cache = g.rowwise().sum();
-        accumulate(tape, n.a, (ga - y.array().exp().colwise() * n.cache.col(0).array()).matrix());
+        const Matrix softmax = y.array().exp().matrix();
+        accumulate(tape, n.a, (ga - softmax.array().colwise() * n.cache.col(0).array()).matrix());
         return;
+      }
       case Op::gather:
         if (Matrix* da = dense_grad(tape, n.a)) {
           for (Index i = 0; i < g.rows(); ++i) (*da)(i, n.indices[static_cast<std::size_t>(i)]) += g(i, 0);

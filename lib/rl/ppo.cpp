@@ -243,13 +243,13 @@ PpoLoss PpoTrainer::minibatch_step(std::span<const std::int64_t> indices, const 
   }
   double loss = 0.0;
   const PpoLoss parts = reduce_shards(weights, loss);
-  const std::string where = " at iteration " + std::to_string(iteration_) + ", epoch " + std::to_string(epoch + 1);
+  const auto where = [&] { return " at iteration " + std::to_string(iteration_) + ", epoch " + std::to_string(epoch + 1); };
   if (!std::isfinite(loss)) {
-    throw TrainingDiverged("PPO loss is " + std::to_string(loss) + where + " (policy_loss " +
+    throw TrainingDiverged("PPO loss is " + std::to_string(loss) + where() + " (policy_loss " +
                            std::to_string(parts.policy_loss) + ", value_loss " + std::to_string(parts.value_loss) + ")");
   }
   grad_norm = nn::clip_grad_norm(parameters_, config_.ppo.max_grad_norm);
-  if (!std::isfinite(grad_norm)) throw TrainingDiverged("gradient norm is " + std::to_string(grad_norm) + where);
+  if (!std::isfinite(grad_norm)) throw TrainingDiverged("gradient norm is " + std::to_string(grad_norm) + where());
   optimizer_.step(parameters_);
   return parts;
 }
