@@ -84,6 +84,7 @@ int main(int argc, char** argv) {
                "figures/learning_curve.png. Exit codes: 0 success, 1 runtime failure (e.g. NaN loss), 2 bad input."};
   cpo::CommonOptions common;
   cpo::add_common_options(app, common, &cpo::rl::ppo_experiment_schema());
+  cpo::describe_seed_default(app, "the config's /train/seed, " + std::to_string(cpo::kDefaultSeed) + " unless it sets one");
   std::string out, resume;
   std::int64_t stop_after = 0;
   app.add_option("--out", out, "run directory to create (default: runs/<config name>-<UTC time>)")->type_name("DIR");

@@ -50,6 +50,11 @@ void add_common_options(CLI::App& app, CommonOptions& options, const ConfigSchem
       ->capture_default_str();
 }
 
+void describe_seed_default(CLI::App& app, const std::string& text) {
+  CLI::Option* seed = app.get_option("--seed");
+  seed->description(seed->get_description() + " (default: " + text + ")");
+}
+
 int run_app(int argc, const char* const* argv, CLI::App& app, const std::function<void()>& body) {
   const std::string name = argc > 0 ? std::filesystem::path(argv[0]).filename().string() : app.get_name();
   setup_logging(spdlog::level::info);

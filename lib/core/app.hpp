@@ -25,6 +25,7 @@
 
 #include "core/config.hpp"
 #include "core/json.hpp"
+#include "core/rng.hpp"
 
 namespace cpo {
 
@@ -43,6 +44,10 @@ struct CommonOptions {
 /// --config-docs (prints `config_schema->markdown()` and exits 0). The schema must outlive `app`.
 /// --log-level takes effect during parsing (it reconfigures the default logger).
 void add_common_options(CLI::App& app, CommonOptions& options, const ConfigSchema* config_schema = nullptr);
+
+/// Ends the help of --seed with "(default: `text`)": what the app does without --seed (most apps:
+/// kDefaultSeed). Call after add_common_options.
+void describe_seed_default(CLI::App& app, const std::string& text = std::to_string(kDefaultSeed));
 
 /// Parses the command line into `app`, sets up logging (stderr), runs `body` and returns the exit
 /// code: 0 on success and for --help; 2 for a CLI11 parse error or a cpo::InputError; 1 for any

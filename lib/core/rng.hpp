@@ -7,6 +7,11 @@
 
 namespace cpo {
 
+/// The base seed of every app and option struct when none is given (--seed N, cpo-train's
+/// /train/seed): one value, so that the same command without --seed draws the same streams in
+/// every app.
+inline constexpr std::uint64_t kDefaultSeed = 1;
+
 /// xoshiro256** generator with splitmix64 seeding; plain data, trivially copyable, so its
 /// state can be checkpointed and restored bit-exactly (resume).
 class Rng {

@@ -100,8 +100,8 @@ class ScreenedAgent final : public Agent {
 
 struct EvalOptions {
   int episodes = 100;
-  std::uint64_t seed = 0;  ///< episode k resets with rl::episode_seed(seed, 0, k)
-  double gamma = 0.99;     ///< for the discounted return
+  std::uint64_t seed = kDefaultSeed;  ///< episode k resets with rl::episode_seed(seed, 0, k)
+  double gamma = 0.99;                ///< for the discounted return
 };
 
 /// One finished episode.

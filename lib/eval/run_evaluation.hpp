@@ -12,6 +12,7 @@
 #include "core/json.hpp"
 #include "core/run_dir.hpp"
 #include "eval/episodes.hpp"
+#include "explain/attribution.hpp"
 
 namespace cpo::eval {
 
@@ -21,7 +22,7 @@ struct RunEvaluationOptions {
   std::optional<std::uint64_t> seed;            ///< unset: /train/seed + 1 (episodes unseen in training)
   std::optional<bool> deterministic;            ///< unset: the run's /eval/deterministic
   std::optional<std::filesystem::path> traces;  ///< explain every decision into this JSON-lines file
-  int cfs_episodes = 5;                         ///< episodes CFS is measured over (at most `episodes`)
+  int cfs_episodes = explain::kCfsEpisodes;     ///< episodes CFS is measured over (at most `episodes`)
   std::optional<bool> screen;                   ///< unset: the run's /cpo/screen/enabled
 };
 

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "core/rng.hpp"
 #include "explain/explainer.hpp"
 
 namespace cpo::explain {
@@ -67,11 +68,15 @@ nlohmann::json cfs_to_json(const CfsResult& result);
 /// The env's ground-truth SCM (InputError naming the env when it has none).
 scm::Scm ground_truth_scm(const rl::Env& env);
 
+/// Episodes CFS is measured over unless told otherwise (cpo-cfs --episodes, and the first
+/// episodes of every cpo-eval).
+inline constexpr int kCfsEpisodes = 5;
+
 struct CfsRunOptions {
-  int episodes = 5;
-  int state_stride = 5;        ///< every stride-th step of an episode is an explained state
-  std::uint64_t seed = 1;      ///< episode e is reset with seed + e; noise draws from seed
-  ExplainerOptions explainer;  ///< K, step fraction
+  int episodes = kCfsEpisodes;
+  int state_stride = 5;               ///< every stride-th step of an episode is an explained state
+  std::uint64_t seed = kDefaultSeed;  ///< episode e is reset with seed + e; noise draws from seed
+  ExplainerOptions explainer;         ///< K, step fraction
 };
 
 /// What measure_cfs found.

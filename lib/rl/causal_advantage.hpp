@@ -34,7 +34,7 @@ struct CausalAdvantageConfig {
   /// mechanisms fit on rollouts) or `learned:FILE` (the graph of a spec).
   std::string scm = "ground_truth";
   int refit_every = 10;         ///< learned: updates between refits (the first rollout fits)
-  std::uint64_t seed = 1;       ///< the correction's own noise stream (never the trainer's)
+  std::uint64_t seed = kDefaultSeed;  ///< the correction's own noise stream (never the trainer's)
 };
 
 /// Declares the /cpo section (lambda, k_samples, observational, policy_samples, scm,

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "core/config.hpp"
+#include "core/rng.hpp"
 #include "rl/policy.hpp"
 
 namespace cpo::rl {
@@ -19,7 +20,7 @@ struct EnvConfig {
 struct TrainConfig {
   std::int64_t total_steps = 100000;    ///< env steps over all envs
   int num_envs = 4;
-  std::uint64_t seed = 1;
+  std::uint64_t seed = kDefaultSeed;
   std::int64_t checkpoint_every = 0;   ///< env steps between checkpoints (0: only at the end)
 };
 

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "core/rng.hpp"
 #include "scm/scm.hpp"
 #include "scm/table.hpp"
 
@@ -17,7 +18,7 @@ struct FitOptions {
   int mlp_epochs = 200;                    ///< passes over the data for each mlp
   int mlp_batch_size = 256;                ///< rows per Adam step
   double mlp_learning_rate = 3e-3;         ///< Adam step size
-  std::uint64_t seed = 0;                  ///< mlp initialization and minibatch order
+  std::uint64_t seed = kDefaultSeed;       ///< mlp initialization and minibatch order
 };
 
 /// What fitting found for one variable.
