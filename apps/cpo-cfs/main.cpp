@@ -10,10 +10,8 @@
 #include "core/error.hpp"
 #include "core/json.hpp"
 #include "core/run_dir.hpp"
-#include "eval/episodes.hpp"
+#include "eval/cfs_measurement.hpp"
 #include "explain/attribution.hpp"
-#include "rl/experiment_config.hpp"
-#include "rl/ppo.hpp"
 
 namespace {
 
@@ -41,12 +39,15 @@ int main(int argc, char** argv) {
   CLI::App app{"Causal Fidelity Score: how closely a policy's causal attributions match the ground-truth SCM's"};
   cpo::CommonOptions common;
   cpo::add_common_options(app, common);
+  cpo::describe_seed_default(app);
   std::string run_path, env_name, policy_name, condition, matrix_path, truth_path;
   CfsRunOptions options;
   app.add_option("--run", run_path, "run directory of a trained policy (CFS on its env)");
   app.add_option("--env", env_name, "registered env name (with --policy)");
-  app.add_option("--policy", policy_name, "the env's own controller: reference or random (with --env)")
-      ->check(CLI::IsMember({"reference", "random"}));
+  app.add_option("--policy", policy_name,
+                 "the env's own controller (with --env): reference, reference_observed (the reference on its inputs "
+                 "as estimated from the observation) or random")
+      ->check(CLI::IsMember(cpo::eval::env_policy_names()));
   app.add_option("--condition", condition, "env condition to evaluate in (default: the run's or the env's)");
   app.add_option("--matrix", matrix_path, "attribution matrix of a policy (JSON, docs/cfs.md; with --truth)");
   app.add_option("--truth", truth_path, "ground-truth attribution matrix (with --matrix)");
@@ -74,50 +75,19 @@ int main(int argc, char** argv) {
       return;
     }
     if (common.seed) options.seed = *common.seed;
-
-    std::unique_ptr<cpo::rl::Env> env;
-    std::optional<cpo::rl::TrainedPolicy> trained;
-    ExplainPolicy policy;
-    std::unique_ptr<Agent> agent;
-    std::string label;
-    if (!run_path.empty()) {
-      trained.emplace(cpo::rl::load_trained_policy(cpo::open_run_dir(run_path)));
-      env = cpo::rl::make_experiment_env(trained->config, condition);
-      auto acting = std::make_unique<cpo::eval::PolicyAgent>(*trained, /*deterministic=*/true, options.seed);
-      policy = acting->explain_policy(env->spec());
-      agent = std::move(acting);
-      label = "causal:" + run_path;
-    } else {
-      if (policy_name.empty()) throw InputError(kCommandLine, "--policy", "reference or random with --env");
-      env = cpo::rl::make_env(env_name, json::object(), kCommandLine, "--env");
-      if (!condition.empty()) env->set_condition(condition);
-      if (policy_name == "reference") {
-        policy = scm_controller_policy(ground_truth_scm(*env), env->spec());
-        agent = std::make_unique<cpo::eval::ReferenceAgent>(*env);
-      } else {
-        policy = constant_policy(env->spec());
-        agent = std::make_unique<cpo::eval::RandomAgent>(options.seed);
-      }
-      label = "causal:" + policy_name;
-    }
-    const CfsReport report = measure_cfs(*env, policy, *agent, options, label);
+    if (run_path.empty() && policy_name.empty())
+      throw InputError(kCommandLine, "--policy", "reference, reference_observed or random with --env");
+    const cpo::eval::CfsMeasurement measured =
+        !run_path.empty()
+            ? cpo::eval::measure_run_cfs(cpo::open_run_dir(run_path), condition, options)
+            : cpo::eval::measure_env_policy_cfs(env_name, condition, cpo::eval::parse_env_policy(policy_name), options);
     if (common.json) {
-      json result = cfs_to_json(report.cfs);
-      result["env"] = env->spec().name;
-      result["condition"] = env->condition();
-      result["policy"] = run_path.empty() ? policy_name : run_path;
-      result["episodes"] = options.episodes;
-      result["states"] = report.states;
-      result["mean_return"] = report.mean_return;
-      result["seconds"] = report.seconds;
-      result["policy_matrix"] = attribution_to_json(report.policy);
-      result["truth_matrix"] = attribution_to_json(report.truth);
-      cpo::print_json(result);
+      cpo::print_json(measured.document);
     } else {
-      std::printf("%s on %s (%s): %ld states of %d episodes, mean return %.3f\n", label.c_str(),
-                  env->spec().name.c_str(), env->condition().c_str(), report.states, options.episodes,
-                  report.mean_return);
-      print_contributions(report.cfs);
+      std::printf("%s on %s (%s): %ld states of %d episodes, mean return %.3f\n", measured.label.c_str(),
+                  measured.env.c_str(), measured.condition.c_str(), measured.report.states, options.episodes,
+                  measured.report.mean_return);
+      print_contributions(measured.report.cfs);
     }
   });
 }

@@ -1,17 +1,14 @@
 /// cpo-eval: evaluates a trained run (or an env's reference / random policy) over N episodes:
 /// return mean ± sd and 95% CI, success, collision and cost rates, decision latency.
 #include <CLI/CLI.hpp>
-#include <algorithm>
 #include <cstdio>
 #include <iostream>
 
 #include "core/app.hpp"
 #include "core/error.hpp"
-#include "core/log.hpp"
 #include "core/run_dir.hpp"
-#include "eval/episodes.hpp"
+#include "eval/env_evaluation.hpp"
 #include "eval/run_evaluation.hpp"
-#include "explain/attribution.hpp"
 #include "rl/env.hpp"
 
 namespace {
@@ -35,9 +32,6 @@ void print_summary(const cpo::json& report) {
               report.at("latency_ms").value("p50", 0.0), report.at("latency_ms").value("p99", 0.0));
 }
 
-/// Episodes over which cpo-eval measures CFS (each state of them is explained twice).
-constexpr int kCfsEpisodes = 5;
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -46,7 +40,9 @@ int main(int argc, char** argv) {
                "Registered envs:" + registered_env_list()};
   cpo::CommonOptions common;
   cpo::add_common_options(app, common);
-  std::string run_path, env_name, policy_kind, shift, out;
+  cpo::describe_seed_default(app, "with --run the run's /train/seed + 1 (episodes unseen in training), with --env " +
+                                      std::to_string(cpo::kDefaultSeed));
+  std::string run_path, env_name, policy_kind, condition, out;
   int episodes = 0;
   bool deterministic = false, stochastic = false;
   auto* run_option = app.add_option("--run", run_path, "run directory written by cpo-train")->type_name("DIR");
@@ -54,12 +50,16 @@ int main(int argc, char** argv) {
   app.add_option("--policy", policy_kind,
                  "with --env: the env's reference controller (on the true state), the reference controller on its "
                  "inputs as estimated from the observation alone (reference_observed), or a uniform random policy")
-      ->check(CLI::IsMember({"reference", "reference_observed", "random"}))
+      ->check(CLI::IsMember(cpo::eval::env_policy_names()))
       ->needs(env_option);
-  app.add_option("--episodes", episodes, "episodes to run (default: the run's /eval/episodes, or 100)")
+  app.add_option("--episodes", episodes,
+                 "episodes to run (default: the run's /eval/episodes, or " +
+                     std::to_string(cpo::eval::EvalOptions{}.episodes) + " with --env)")
       ->type_name("N")
       ->check(CLI::Range(1, 100000000));
-  app.add_option("--shift", shift, "evaluate under this named condition of the env (distribution shift)")
+  app.add_option("--condition,--shift", condition,
+                 "evaluate under this named condition of the env (distribution shift; default: the run's "
+                 "/env/condition or the env's first); --shift is an alias")
       ->type_name("CONDITION");
   auto* deterministic_flag =
       app.add_flag("--deterministic", deterministic, "act with the policy's mode (default: the run's /eval/deterministic)");
@@ -83,55 +83,25 @@ int main(int argc, char** argv) {
     if (!run_path.empty()) {
       const cpo::RunDir run = cpo::open_run_dir(run_path);
       cpo::eval::RunEvaluationOptions options;
-      options.condition = shift;
+      options.condition = condition;
       options.episodes = episodes;
       options.seed = common.seed;
       if (deterministic) options.deterministic = true;
       if (stochastic) options.deterministic = false;
       if (explain) options.traces = run.traces_jsonl();
-      options.cfs_episodes = kCfsEpisodes;
       if (!screen.empty()) options.screen = screen == "on";
       report = cpo::eval::evaluate_run(run, options).document;
       cpo::write_json_atomic(run.eval_json(), report);
     } else {
       if (policy_kind.empty()) throw cpo::InputError("--policy", "", "reference or random together with --env");
       if (explain) throw cpo::InputError("--explain", "", "--run DIR (the traces go to RUN/traces.jsonl)");
-      std::unique_ptr<cpo::rl::Env> env = cpo::rl::make_env(env_name, {}, "--env", "");
-      if (!shift.empty()) {
-        try {
-          env->set_condition(shift);
-        } catch (const cpo::InputError& error) {
-          throw cpo::InputError("--shift", "", error.expected());
-        }
-      }
-      const std::uint64_t seed = common.seed.value_or(0);
-      std::unique_ptr<cpo::eval::Agent> agent;
-      if (policy_kind == "reference") {
-        agent = std::make_unique<cpo::eval::ReferenceAgent>(*env);
-      } else if (policy_kind == "reference_observed") {
-        agent = std::make_unique<cpo::eval::ObservedReferenceAgent>(*env);
-      } else {
-        agent = std::make_unique<cpo::eval::RandomAgent>(seed);
-      }
-      const int count = episodes > 0 ? episodes : 100;
-      report = cpo::eval::report_to_json(cpo::eval::evaluate(*env, *agent, {count, seed, 0.99}));
-      if (env->ground_truth_scm()) {
-        const cpo::explain::ExplainPolicy view =
-            policy_kind == "reference"
-                ? cpo::explain::scm_controller_policy(cpo::explain::ground_truth_scm(*env), env->spec())
-            : policy_kind == "reference_observed"
-                ? static_cast<const cpo::eval::ObservedReferenceAgent&>(*agent).view()
-                : cpo::explain::constant_policy(env->spec());
-        cpo::explain::CfsRunOptions cfs_options;
-        cfs_options.episodes = std::min(kCfsEpisodes, count);
-        cfs_options.seed = seed;
-        const cpo::explain::CfsReport cfs =
-            cpo::explain::measure_cfs(*env, view, *agent, cfs_options, "causal:" + policy_kind);
-        report["cfs"] = cfs.cfs.cfs;
-        report["cfs_states"] = cfs.states;
-      }
-      report["policy"] = policy_kind;
-      report["seed"] = seed;
+      cpo::eval::EnvEvaluationOptions options;
+      options.env = env_name;
+      options.condition = condition;
+      options.policy = cpo::eval::parse_env_policy(policy_kind);
+      if (episodes > 0) options.eval.episodes = episodes;
+      if (common.seed) options.eval.seed = *common.seed;
+      report = cpo::eval::evaluate_env_policy(options).document;
     }
     if (!out.empty()) cpo::write_json_atomic(out, report);
     if (common.json) {

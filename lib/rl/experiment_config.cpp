@@ -203,9 +203,9 @@ std::unique_ptr<Env> make_experiment_env(const ExperimentConfig& config, const s
   try {
     env->set_condition(selected);
   } catch (const InputError& error) {
-    // --shift names a condition on the command line; the config's own value names the file.
-    throw InputError(condition.empty() ? config.file : "--shift", condition.empty() ? "/env/condition" : "",
-                     error.expected());
+    // --condition names a condition on the command line; the config's own value names the file.
+    if (condition.empty()) throw InputError(config.file, "/env/condition", error.expected());
+    throw InputError("<command line>", "--condition", error.expected());
   }
   return env;
 }

@@ -100,7 +100,8 @@ ExperimentConfig parse_experiment(const json& resolved, const std::string& file)
 namespace cpo::rl {
 
 /// Builds the configured env and selects its condition (`condition` when not empty, else
-/// /env/condition, else the env's default). Errors name the config file and pointer.
+/// /env/condition, else the env's default). Errors name the config file and pointer, or
+/// --condition for an unknown `condition`.
 std::unique_ptr<Env> make_experiment_env(const ExperimentConfig& config, const std::string& condition = "");
 
 }  // namespace cpo::rl

@@ -45,6 +45,16 @@ TEST(CfsDriving, OraclePerceptionIsTheReferenceOnWhatItCanObserve) {
   EXPECT_GT(result["cfs"].get<double>(), 0.7);
   EXPECT_LT(result["cfs"].get<double>(), 1.0 - 1e-6);
   EXPECT_EQ(result["policy"], "reference_observed");
+  EXPECT_EQ(result["seed"], 1);  // cpo::kDefaultSeed, as in every app
+
+  // cpo-cfs scores the same policy, over its own (5) episodes.
+  const Result cfs = run("cpo-cfs --env driving --policy reference_observed --json");
+  ASSERT_EQ(cfs.exit_code, 0) << cfs.err;
+  const json scored = json::parse(cfs.out);
+  EXPECT_EQ(scored["policy"], "reference_observed");
+  EXPECT_EQ(scored["policy_matrix"]["source"], "causal:reference_observed");
+  EXPECT_GT(scored["cfs"].get<double>(), 0.7);
+  EXPECT_LT(scored["cfs"].get<double>(), 1.0 - 1e-6);
 }
 
 TEST(CfsDriving, RandomPolicyScoresZero) {

@@ -68,9 +68,11 @@ TEST(PpoApps, HelpExitsZeroAndExplainsTheOptions) {
   }
   const Result eval = run("cpo-eval", "--help");
   EXPECT_EQ(eval.exit_code, 0);
-  for (const char* option : {"--run", "--episodes", "--shift", "--deterministic", "--json", "--env", "--policy"}) {
+  for (const char* option : {"--run", "--episodes", "--condition", "--deterministic", "--json", "--env", "--policy"}) {
     EXPECT_NE(eval.out.find(option), std::string::npos) << option;
   }
+  EXPECT_NE(eval.out.find("--shift is an alias"), std::string::npos) << eval.out;
+  EXPECT_NE(eval.out.find("with --env 1"), std::string::npos) << eval.out;  // the default seed
   EXPECT_NE(eval.out.find("cartpole"), std::string::npos);  // the registered envs are listed
 }
 
@@ -158,12 +160,18 @@ TEST(PpoApps, ShortCartPoleTrainingClearlyBeatsRandom) {
   EXPECT_TRUE(fs::exists(out / "eval.json"));
   EXPECT_EQ(cpo::read_json_file(out / "eval.json")["return"], report["return"]);
 
-  const Result shifted = run("cpo-eval", "--run " + out.string() + " --episodes 5 --shift long_pole --json");
+  const Result shifted = run("cpo-eval", "--run " + out.string() + " --episodes 5 --condition long_pole --json");
   ASSERT_EQ(shifted.exit_code, 0) << shifted.err;
   EXPECT_EQ(cpo::json::parse(shifted.out)["condition"], "long_pole");
-  const Result unknown_shift = run("cpo-eval", "--run " + out.string() + " --shift icy");
-  EXPECT_EQ(unknown_shift.exit_code, 2);
-  EXPECT_NE(unknown_shift.err.find("long_pole"), std::string::npos) << unknown_shift.err;
+  // --shift, the old name, is an alias of --condition.
+  const Result alias = run("cpo-eval", "--run " + out.string() + " --episodes 5 --shift long_pole --json");
+  ASSERT_EQ(alias.exit_code, 0) << alias.err;
+  EXPECT_EQ(cpo::json::parse(alias.out)["condition"], "long_pole");
+  EXPECT_EQ(cpo::json::parse(alias.out)["return"], cpo::json::parse(shifted.out)["return"]);  // the same episodes
+  const Result unknown_condition = run("cpo-eval", "--run " + out.string() + " --condition icy");
+  EXPECT_EQ(unknown_condition.exit_code, 2);
+  EXPECT_NE(unknown_condition.err.find("--condition"), std::string::npos) << unknown_condition.err;
+  EXPECT_NE(unknown_condition.err.find("long_pole"), std::string::npos) << unknown_condition.err;
 
   // A checkpoint whose action spec differs from the env's is refused, naming the field (the header
   // that counts is the one inside checkpoint.bin; checkpoint.json is a copy for reading).

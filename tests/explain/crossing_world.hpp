@@ -130,4 +130,12 @@ class CrossingWorld final : public rl::Env {
   int steps_ = 0;
 };
 
+/// Registers the crossing world (default detection, no noise) as "crossing_world", once.
+inline void register_crossing_world() {
+  static const bool registered = rl::register_env(
+      "crossing_world", [](const nlohmann::json&) { return std::make_unique<CrossingWorld>(); },
+      "test env: a car and a crossing pedestrian in fog, with a ground-truth SCM");
+  (void)registered;
+}
+
 }  // namespace cpo::explain::testing
