@@ -57,7 +57,7 @@ run() {
     mv "$dir.train.json.tmp" "$dir.train.json"
   fi
   if [[ ! -s "$dir/eval-train.json" ]]; then
-    "$bin/cpo-eval" --run "$dir" --shift train --episodes "$episodes" --json --log-level warn \
+    "$bin/cpo-eval" --run "$dir" --condition train --episodes "$episodes" --json --log-level warn \
       --out "$dir/eval-train.json.tmp" >/dev/null || return 1
     mv "$dir/eval-train.json.tmp" "$dir/eval-train.json"
   fi

@@ -121,7 +121,7 @@ evaluate() {
     (
       flock 9
       rm -f "$run/traces.jsonl"
-      "$bin/cpo-eval" --run "$run" --shift "$condition" --episodes "$episodes" --explain --screen "$screen" --json \
+      "$bin/cpo-eval" --run "$run" --condition "$condition" --episodes "$episodes" --explain --screen "$screen" --json \
         --log-level warn --out "$file.tmp" >/dev/null || exit 1
       mv "$run/traces.jsonl" "${file%.json}.traces.jsonl" && mv "$file.tmp" "$file"
     ) 9>"$run.lock" || return 1
