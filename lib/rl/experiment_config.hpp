@@ -6,6 +6,7 @@
 #include <string>
 
 #include "core/config.hpp"
+#include "core/rng.hpp"
 #include "rl/policy.hpp"
 
 namespace cpo::rl {
@@ -19,7 +20,7 @@ struct EnvConfig {
 struct TrainConfig {
   std::int64_t total_steps = 100000;    ///< env steps over all envs
   int num_envs = 4;
-  std::uint64_t seed = 1;
+  std::uint64_t seed = kDefaultSeed;
   std::int64_t checkpoint_every = 0;   ///< env steps between checkpoints (0: only at the end)
 };
 
@@ -99,7 +100,8 @@ ExperimentConfig parse_experiment(const json& resolved, const std::string& file)
 namespace cpo::rl {
 
 /// Builds the configured env and selects its condition (`condition` when not empty, else
-/// /env/condition, else the env's default). Errors name the config file and pointer.
+/// /env/condition, else the env's default). Errors name the config file and pointer, or
+/// --condition for an unknown `condition`.
 std::unique_ptr<Env> make_experiment_env(const ExperimentConfig& config, const std::string& condition = "");
 
 }  // namespace cpo::rl
