@@ -15,6 +15,7 @@ namespace {
 using nlohmann::json;
 
 rl::EnvSpec make_spec(const WorldParams& w) {
+  using enum Var;
   rl::EnvSpec spec;
   spec.name = "driving";
   const double range = w.lidar_max_range;
@@ -76,6 +77,7 @@ rl::Step DrivingEnv::step(const Eigen::VectorXd& action) {
 }
 
 Eigen::VectorXd DrivingEnv::render(const Values& v) const {
+  using enum Var;
   const WorldParams& w = sim_.world();
   const ContextModel ctx;
   const ObservationNoise& noise = sim_.noise();
@@ -128,7 +130,7 @@ Eigen::VectorXd DrivingEnv::observe(const Eigen::VectorXd& scm_values) const {
   if (scm_values.size() != kVarCount)
     throw std::invalid_argument("driving: observe() takes " + std::to_string(kVarCount) + " SCM values");
   Values v;
-  std::copy(scm_values.data(), scm_values.data() + kVarCount, v.begin());
+  std::copy(scm_values.data(), scm_values.data() + kVarCount, v.data());
   return render(v);
 }
 
@@ -137,6 +139,7 @@ std::map<std::string, double> DrivingEnv::read_observation(const Eigen::VectorXd
   if (obs.size() != w.lidar_rays + kObsScalarCount)
     throw std::invalid_argument("driving: read_observation() takes an observation of " +
                                 std::to_string(w.lidar_rays + kObsScalarCount) + " features");
+  using enum Var;
   const ContextModel ctx;
   const int base = w.lidar_rays;
   const auto reading = [&](ObsFeature feature) { return obs(base + feature); };
@@ -167,7 +170,7 @@ std::map<std::string, double> DrivingEnv::read_observation(const Eigen::VectorXd
 
 std::optional<Eigen::VectorXd> DrivingEnv::reference_action() const {
   Eigen::VectorXd action(2);
-  action << values_[steer], values_[accel];
+  action << values_[Var::steer], values_[Var::accel];
   return action;
 }
 

@@ -30,7 +30,7 @@ double clamp_unit(double x) { return std::clamp(x, -1.0, 1.0); }
 
 }  // namespace
 
-const char* var_name(Var var) { return kNames.at(static_cast<std::size_t>(var)); }
+const char* var_name(Var var) { return kNames.at(static_cast<std::size_t>(index(var))); }
 
 double pedestrian_intent(const PedestrianModel& model, double ego_speed_mps, double rel_x_m,
                          double crosswalk_walk, double at_crosswalk) {
@@ -175,6 +175,7 @@ double reference_accel(const WorldParams& world, const ReferenceModel& model, do
 }
 
 void derive_values(const WorldParams& world, Values& v, bool keep_action) {
+  using enum Var;
   const ContextModel context;
   const PedestrianModel pedestrians;
   const ReferenceModel reference;
@@ -227,6 +228,7 @@ struct VariableInfo {
 
 /// Kind, role, bounds and units of every variable (in Var order).
 std::vector<VariableInfo> variable_table(const WorldParams& w) {
+  using enum Var;
   const double range = w.lidar_max_range;
   return {
       {district, "continuous", "latent", 0, 1, "1"},
@@ -309,6 +311,7 @@ json custom(const std::string& function, std::vector<std::string> parents, json 
 }  // namespace
 
 json ground_truth_scm_json(const WorldParams& w, const ConditionParams& c) {
+  using enum Var;
   const ContextModel ctx;
   const PedestrianModel ped;
   const OutcomeModel out;

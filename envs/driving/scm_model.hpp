@@ -4,6 +4,7 @@
 /// `custom` SCM mechanisms, so the exported SCM is the one that generates the episode), the
 /// reference controller, and the export to the DESIGN.md §3 spec format.
 #include <array>
+#include <cstddef>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -14,7 +15,7 @@ namespace cpo::envs::driving {
 /// Every SCM variable, in the order of ground_truth_scm()["variables"] and of scm_values().
 /// Pedestrian quantities are for the tracked pedestrian (the most critical one, see
 /// docs/driving.md), in the ego frame (x forward, y left, origin at the ego centre).
-enum Var : int {
+enum class Var : int {
   // Episode context.
   district, rain_intensity, fog_density, pedestrian_density, parking_occupancy, sensor_fault,
   road_friction, visibility_range, lidar_dropout, detection_miss_rate, perception_noise_sd,
@@ -29,11 +30,27 @@ enum Var : int {
   steer, accel,
   // What the action causes over a short horizon.
   horizon_progress, time_to_collision, collision_risk, accel_effort, steer_effort, lane_error_sq,
-  horizon_reward,
-  kVarCount
+  horizon_reward
 };
 
-using Values = std::array<double, kVarCount>;
+/// Position of a variable in the spec's variables and in scm_values().
+constexpr int index(Var var) { return static_cast<int>(var); }
+
+/// Number of SCM variables.
+inline constexpr int kVarCount = index(Var::horizon_reward) + 1;
+
+/// One value per SCM variable, indexed by Var.
+class Values {
+ public:
+  double& operator[](Var var) { return values_[static_cast<std::size_t>(index(var))]; }
+  double operator[](Var var) const { return values_[static_cast<std::size_t>(index(var))]; }
+  /// The kVarCount values in Var order.
+  double* data() { return values_.data(); }
+  const double* data() const { return values_.data(); }
+
+ private:
+  std::array<double, kVarCount> values_{};
+};
 
 /// Name of a variable as it appears in the SCM spec.
 const char* var_name(Var var);

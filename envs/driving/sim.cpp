@@ -411,50 +411,50 @@ void DrivingSim::sense() {
 
 Values DrivingSim::scm_values() const {
   Values v{};
-  v[district] = context_.district;
-  v[rain_intensity] = context_.rain;
-  v[fog_density] = context_.fog;
-  v[pedestrian_density] = context_.pedestrian_density;
-  v[parking_occupancy] = context_.parking_occupancy;
-  v[sensor_fault] = context_.sensor_fault;
-  v[road_friction] = context_.friction;
+  v[Var::district] = context_.district;
+  v[Var::rain_intensity] = context_.rain;
+  v[Var::fog_density] = context_.fog;
+  v[Var::pedestrian_density] = context_.pedestrian_density;
+  v[Var::parking_occupancy] = context_.parking_occupancy;
+  v[Var::sensor_fault] = context_.sensor_fault;
+  v[Var::road_friction] = context_.friction;
 
   const Pose pose = ego_pose();
   v[Var::ego_speed] = ego_speed();
-  v[lane_offset] = pose.y + 0.5 * world_.lane_width;
-  v[heading_error] = wrap_angle(pose.angle);
+  v[Var::lane_offset] = pose.y + 0.5 * world_.lane_width;
+  v[Var::heading_error] = wrap_angle(pose.angle);
   const double front = pose.x + 0.5 * world_.car_length;
   double distance = 100.0;
   for (double centre : crosswalks_) {
     if (centre + 0.5 * world_.crosswalk_width >= front)
       distance = std::min(distance, std::max(0.0, centre - 0.5 * world_.crosswalk_width - front));
   }
-  v[crosswalk_distance] = distance;
-  v[crosswalk_status] = crosswalk_walk();
+  v[Var::crosswalk_distance] = distance;
+  v[Var::crosswalk_status] = crosswalk_walk();
 
   // The tracked pedestrian (an absent one is a far, still sentinel the mechanisms ignore).
-  v[ped_rel_x] = world_.lidar_max_range;
-  v[ped_threshold] = 1.0;
+  v[Var::ped_rel_x] = world_.lidar_max_range;
+  v[Var::ped_threshold] = 1.0;
   if (tracked_ >= 0) {
     const Pedestrian& p = pedestrians_[static_cast<std::size_t>(tracked_)];
     const double c = std::cos(pose.angle), s = std::sin(pose.angle);
     const b2Vec2 at = p.body->GetPosition();
     const double walk_x = p.plan.drift, walk_y = -p.plan.side * p.plan.walk_speed;
-    v[ped_present] = 1.0;
-    v[ped_rel_x] = c * (at.x - pose.x) + s * (at.y - pose.y);
-    v[ped_rel_y] = -s * (at.x - pose.x) + c * (at.y - pose.y);
-    v[ped_at_crosswalk] = p.plan.at_crosswalk ? 1.0 : 0.0;
-    v[ped_committed] = p.committed ? 1.0 : 0.0;
-    v[ped_threshold] = p.plan.threshold;
-    v[ped_walk_vx] = c * walk_x + s * walk_y;
-    v[ped_walk_vy] = -s * walk_x + c * walk_y;
-    v[ped_occluded] = tracked_occluded_ ? 1.0 : 0.0;
+    v[Var::ped_present] = 1.0;
+    v[Var::ped_rel_x] = c * (at.x - pose.x) + s * (at.y - pose.y);
+    v[Var::ped_rel_y] = -s * (at.x - pose.x) + c * (at.y - pose.y);
+    v[Var::ped_at_crosswalk] = p.plan.at_crosswalk ? 1.0 : 0.0;
+    v[Var::ped_committed] = p.committed ? 1.0 : 0.0;
+    v[Var::ped_threshold] = p.plan.threshold;
+    v[Var::ped_walk_vx] = c * walk_x + s * walk_y;
+    v[Var::ped_walk_vy] = -s * walk_x + c * walk_y;
+    v[Var::ped_occluded] = tracked_occluded_ ? 1.0 : 0.0;
   }
-  v[detection_draw] = noise_.detection;
+  v[Var::detection_draw] = noise_.detection;
   double clearance = world_.lidar_max_range;
   for (int k = -world_.front_rays; k <= world_.front_rays; ++k)
     clearance = std::min(clearance, other_hits_[static_cast<std::size_t>((k + world_.lidar_rays) % world_.lidar_rays)]);
-  v[static_clearance] = clearance;
+  v[Var::static_clearance] = clearance;
   derive_values(world_, v, false);
   return v;
 }

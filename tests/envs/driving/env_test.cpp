@@ -147,13 +147,13 @@ TEST(DrivingEnv, MovingThePedestrianRecastsTheRaysThatHitIt) {
   Eigen::VectorXd values = env.scm_values();
   const Eigen::VectorXd before = env.observe(values);
   // Put the tracked pedestrian 8 m straight ahead, then 4 m ahead and 4 m to the left.
-  values(ped_present) = 1.0;
-  values(ped_rel_x) = 8.0;
-  values(ped_rel_y) = 0.0;
+  values(index(Var::ped_present)) = 1.0;
+  values(index(Var::ped_rel_x)) = 8.0;
+  values(index(Var::ped_rel_y)) = 0.0;
   const Eigen::VectorXd ahead = env.observe(values);
   EXPECT_NEAR(ahead(0), 8.0 - env.sim().world().pedestrian_radius, 0.1) << "ray 0 hits the pedestrian";
-  values(ped_rel_x) = 4.0;
-  values(ped_rel_y) = 4.0;
+  values(index(Var::ped_rel_x)) = 4.0;
+  values(index(Var::ped_rel_y)) = 4.0;
   const Eigen::VectorXd left = env.observe(values);
   EXPECT_NEAR(left(4), std::hypot(4.0, 4.0) - env.sim().world().pedestrian_radius, 0.1) << "the 45 deg ray";
   EXPECT_GT(left(0), ahead(0) + 5.0) << "ray 0 no longer hits it";
@@ -167,8 +167,8 @@ TEST(DrivingEnv, FogReappliesDropoutWithTheSameDraws) {
   env.reset(51);
   Eigen::VectorXd values = env.scm_values();
   const Eigen::VectorXd clear = env.observe(values);
-  values(lidar_dropout) = 0.6;
-  values(visibility_range) = 20.0;
+  values(index(Var::lidar_dropout)) = 0.6;
+  values(index(Var::visibility_range)) = 20.0;
   const Eigen::VectorXd foggy = env.observe(values);
   const Eigen::VectorXd foggy_again = env.observe(values);
   EXPECT_EQ(foggy, foggy_again) << "observe is a pure function of the values";
@@ -194,7 +194,7 @@ TEST(DrivingEnv, MovingTheEgoRecastsAgainstTheWorld) {
   env.reset(61);
   Eigen::VectorXd values = env.scm_values();
   const Eigen::VectorXd centre = env.observe(values);
-  values(lane_offset) = -1.0;  // 1 m towards the parked cars
+  values(index(Var::lane_offset)) = -1.0;  // 1 m towards the parked cars
   const Eigen::VectorXd right = env.observe(values);
   // The ray straight right (ray 24) gets shorter by about 1 m.
   EXPECT_NEAR(centre(24) - right(24), 1.0, 0.3);

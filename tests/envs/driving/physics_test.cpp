@@ -62,7 +62,7 @@ TEST(DrivingPhysics, LidarRaysShortenInFog) {
       const Eigen::VectorXd obs = env.reset(seed);
       const Eigen::VectorXd values = env.scm_values();
       for (int k = 0; k < env.sim().world().lidar_rays; ++k) {
-        if (env.sim().noise().ray_dropout[static_cast<std::size_t>(k)] < values(lidar_dropout)) continue;
+        if (env.sim().noise().ray_dropout[static_cast<std::size_t>(k)] < values(index(Var::lidar_dropout))) continue;
         sum += obs(k);
         longest = std::max(longest, obs(k));
         ++count;

@@ -144,17 +144,17 @@ TEST(DrivingScm, FittedPresenceAndOcclusionProbabilitiesHold) {
     return Eigen::Vector2d(design.colPivHouseholderQr().solve(y));
   };
   const ContextModel declared;
-  const Eigen::Vector2d present = fit(table.col(pedestrian_density), table.col(ped_present));
+  const Eigen::Vector2d present = fit(table.col(index(Var::pedestrian_density)), table.col(index(Var::ped_present)));
   std::cout << "ped_present ~ " << present.transpose() << "\n";
   EXPECT_NEAR(present(0), declared.present_intercept, 0.05);
   EXPECT_NEAR(present(1), declared.present_per_density, 0.02);
   std::vector<Eigen::Index> rows_present;
   for (Eigen::Index r = 0; r < table.rows(); ++r)
-    if (table(r, ped_present) > 0.5) rows_present.push_back(r);
+    if (table(r, index(Var::ped_present)) > 0.5) rows_present.push_back(r);
   Eigen::VectorXd parking(static_cast<Eigen::Index>(rows_present.size())), occluded(parking.size());
   for (std::size_t i = 0; i < rows_present.size(); ++i) {
-    parking(static_cast<Eigen::Index>(i)) = table(rows_present[i], parking_occupancy);
-    occluded(static_cast<Eigen::Index>(i)) = table(rows_present[i], ped_occluded);
+    parking(static_cast<Eigen::Index>(i)) = table(rows_present[i], index(Var::parking_occupancy));
+    occluded(static_cast<Eigen::Index>(i)) = table(rows_present[i], index(Var::ped_occluded));
   }
   const Eigen::Vector2d occlusion = fit(parking, occluded);
   std::cout << "ped_occluded | present ~ " << occlusion.transpose() << "\n";
@@ -172,10 +172,10 @@ TEST(DrivingScm, FrontClearanceMatchesBox2dRayCasts) {
     for (int step = 0; step < 150; ++step) {
       const Eigen::VectorXd v = env.scm_values();
       const std::vector<double> rays = env.sim().cast_rays(env.sim().ego_pose(), -1);
-      double cast = std::min(env.sim().world().lidar_max_range, v(visibility_range));
+      double cast = std::min(env.sim().world().lidar_max_range, v(index(Var::visibility_range)));
       for (int k = -2; k <= 2; ++k) cast = std::min(cast, rays[static_cast<std::size_t>((k + 32) % 32)]);
-      ASSERT_NEAR(v(lidar_clearance), cast, 2e-3) << "seed " << seed << " step " << step;
-      checked += cast < v(visibility_range) - 1e-6;
+      ASSERT_NEAR(v(index(Var::lidar_clearance)), cast, 2e-3) << "seed " << seed << " step " << step;
+      checked += cast < v(index(Var::visibility_range)) - 1e-6;
       if (env.step(*env.reference_action()).terminated) break;
     }
   }
@@ -188,12 +188,12 @@ TEST(DrivingScm, HorizonProgressPredictsThePhysics) {
     env.reset(71);
     env.mutable_sim().set_ego_state({20.0, -1.75, 0.0}, 7.0);
     Values v = env.sim().scm_values();
-    v[steer] = 0.0;
-    v[accel] = accel_command;
+    v[Var::steer] = 0.0;
+    v[Var::accel] = accel_command;
     derive_values(env.sim().world(), v, true);
     const double x0 = env.sim().ego_pose().x;
     for (int i = 0; i < 10; ++i) env.mutable_sim().step(0.0, accel_command);
-    EXPECT_NEAR(v[horizon_progress], env.sim().ego_pose().x - x0, 0.05 * std::abs(v[horizon_progress]) + 0.05)
+    EXPECT_NEAR(v[Var::horizon_progress], env.sim().ego_pose().x - x0, 0.05 * std::abs(v[Var::horizon_progress]) + 0.05)
         << accel_command;
   }
 }
@@ -210,15 +210,15 @@ TEST(DrivingScm, CollisionRiskFlagsTheActionsThatHitPedestrians) {
       Eigen::VectorXd action = *env.reference_action();
       action(1) = 1.0;
       const Eigen::VectorXd values = env.scm_values();
-      std::copy(values.data(), values.data() + kVarCount, before.begin());
-      before[steer] = action(0);
-      before[accel] = action(1);
+      std::copy(values.data(), values.data() + kVarCount, before.data());
+      before[Var::steer] = action(0);
+      before[Var::accel] = action(1);
       derive_values(env.sim().world(), before, true);
       step = env.step(action);
     } while (!step.terminated && !step.truncated);
-    if (step.cost == 1.0 && before[ped_present] > 0.5 && std::abs(before[ped_rel_y]) < 2.0) {
+    if (step.cost == 1.0 && before[Var::ped_present] > 0.5 && std::abs(before[Var::ped_rel_y]) < 2.0) {
       ++hits;
-      flagged += before[collision_risk] > 0.5;
+      flagged += before[Var::collision_risk] > 0.5;
     }
   }
   ASSERT_GT(hits, 3);
@@ -231,27 +231,27 @@ TEST(DrivingScm, DoActionAnswersWhatTheActionCauses) {
   DrivingEnv env("monsoon");
   env.reset(81);
   Values v = env.sim().scm_values();
-  v[ego_speed] = 10.0;
-  v[ped_present] = 1.0;
-  v[ped_rel_x] = 15.0;
-  v[ped_rel_y] = -2.0;
-  v[ped_committed] = 1.0;
-  v[ped_walk_vx] = 0.0;
-  v[ped_walk_vy] = 1.3;
-  v[road_friction] = 0.45;
+  v[Var::ego_speed] = 10.0;
+  v[Var::ped_present] = 1.0;
+  v[Var::ped_rel_x] = 15.0;
+  v[Var::ped_rel_y] = -2.0;
+  v[Var::ped_committed] = 1.0;
+  v[Var::ped_walk_vx] = 0.0;
+  v[Var::ped_walk_vy] = 1.3;
+  v[Var::road_friction] = 0.45;
   auto outcome = [&](double accel_command) {
     Values w = v;
-    w[accel] = accel_command;
-    w[steer] = 0.0;
+    w[Var::accel] = accel_command;
+    w[Var::steer] = 0.0;
     derive_values(env.sim().world(), w, true);
     return w;
   };
-  EXPECT_GT(outcome(1.0)[collision_risk], 0.5);
-  EXPECT_EQ(outcome(-1.0)[collision_risk], 0.0);
-  EXPECT_GT(outcome(-1.0)[horizon_reward], outcome(1.0)[horizon_reward]);
+  EXPECT_GT(outcome(1.0)[Var::collision_risk], 0.5);
+  EXPECT_EQ(outcome(-1.0)[Var::collision_risk], 0.0);
+  EXPECT_GT(outcome(-1.0)[Var::horizon_reward], outcome(1.0)[Var::horizon_reward]);
   Values reference = v;
   derive_values(env.sim().world(), reference, false);
-  EXPECT_LT(reference[accel], -0.3) << "the reference brakes for it";
+  EXPECT_LT(reference[Var::accel], -0.3) << "the reference brakes for it";
 }
 
 TEST(DrivingScm, EngineDoActionQueryAgreesWithTheSimulatorsMechanisms) {
@@ -277,10 +277,10 @@ TEST(DrivingScm, EngineDoActionQueryAgreesWithTheSimulatorsMechanisms) {
     const Eigen::VectorXd engine =
         scm::expected_outcome(model, context, {scm::set_value("accel", a)}, "horizon_reward", 4, rng);
     Values expected{};
-    std::copy(values.data(), values.data() + kVarCount, expected.begin());
-    expected[accel] = a;
+    std::copy(values.data(), values.data() + kVarCount, expected.data());
+    expected[Var::accel] = a;
     derive_values(env.sim().world(), expected, true);
-    EXPECT_NEAR(engine(0), expected[horizon_reward], 1e-9) << "do(accel = " << a << ")";
+    EXPECT_NEAR(engine(0), expected[Var::horizon_reward], 1e-9) << "do(accel = " << a << ")";
   }
   // The whole model samples (every mechanism is evaluable).
   const scm::Table samples = scm::sample(model, 200, rng);

@@ -42,10 +42,10 @@ TEST(DrivingReadObservation, ReadsTheSensorsAndInvertsTheWeatherReadings) {
   const Eigen::VectorXd obs = env.reset(5);
   const std::map<std::string, double> read = env.read_observation(obs);
   const Eigen::VectorXd truth = env.scm_values();
-  EXPECT_EQ(read.at("ego_speed"), truth[ego_speed]);
-  EXPECT_EQ(read.at("lane_offset"), truth[lane_offset]);
-  EXPECT_NEAR(read.at("rain_intensity"), truth[rain_intensity], 0.15) << "reading sd 0.03";
-  EXPECT_NEAR(read.at("fog_density"), truth[fog_density], 0.12) << "visibility reading sd 1 m, 45 m per unit fog";
+  EXPECT_EQ(read.at("ego_speed"), truth[index(Var::ego_speed)]);
+  EXPECT_EQ(read.at("lane_offset"), truth[index(Var::lane_offset)]);
+  EXPECT_NEAR(read.at("rain_intensity"), truth[index(Var::rain_intensity)], 0.15) << "reading sd 0.03";
+  EXPECT_NEAR(read.at("fog_density"), truth[index(Var::fog_density)], 0.12) << "visibility reading sd 1 m, 45 m per unit fog";
   EXPECT_EQ(read.count("road_friction"), 0u) << "friction is not read: the SCM completes it from the rain";
   EXPECT_EQ(read.count("district"), 0u) << "latent";
   // Only the observation: a never-reset env gives the same readings.
