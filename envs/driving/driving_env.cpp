@@ -14,6 +14,9 @@ namespace {
 
 using nlohmann::json;
 
+/// m and rad: a pose implied by SCM values this close to the ego's reuses the world's rays.
+constexpr double kSamePoseTolerance = 1e-9;
+
 rl::EnvSpec make_spec(const WorldParams& w) {
   using enum Var;
   rl::EnvSpec spec;
@@ -26,13 +29,14 @@ rl::EnvSpec make_spec(const WorldParams& w) {
   spec.observation.push_back({"heading_error", -std::numbers::pi, std::numbers::pi, var_name(heading_error)});
   spec.observation.push_back({"ped_rel_x", -range, range, var_name(ped_rel_x)});
   spec.observation.push_back({"ped_rel_y", -range, range, var_name(ped_rel_y)});
-  spec.observation.push_back({"ped_vx", -3.0, 3.0, var_name(ped_vx)});
-  spec.observation.push_back({"ped_vy", -3.0, 3.0, var_name(ped_vy)});
+  const double ped_v = w.ped_velocity_reading_max;
+  spec.observation.push_back({"ped_vx", -ped_v, ped_v, var_name(ped_vx)});
+  spec.observation.push_back({"ped_vy", -ped_v, ped_v, var_name(ped_vy)});
   spec.observation.push_back({"ped_detected", 0.0, 1.0, var_name(ped_detected)});
-  spec.observation.push_back({"crosswalk_distance", 0.0, 100.0, var_name(crosswalk_distance)});
+  spec.observation.push_back({"crosswalk_distance", 0.0, w.crosswalk_distance_max, var_name(crosswalk_distance)});
   spec.observation.push_back({"crosswalk_status", 0.0, 1.0, var_name(crosswalk_status)});
   spec.observation.push_back({"visibility_reading", 0.0, range, var_name(fog_density)});
-  spec.observation.push_back({"rain_reading", -0.2, 1.2, var_name(rain_intensity)});
+  spec.observation.push_back({"rain_reading", w.rain_reading_lo, w.rain_reading_hi, var_name(rain_intensity)});
   spec.action_kind = rl::ActionKind::continuous;
   spec.action = {{"steer", -1.0, 1.0, var_name(steer)}, {"accel", -1.0, 1.0, var_name(accel)}};
   spec.max_episode_steps = w.max_episode_steps;
@@ -84,8 +88,9 @@ Eigen::VectorXd DrivingEnv::render(const Values& v) const {
   // Rays against everything but the tracked pedestrian come from the world; an assignment that
   // moves the ego re-casts them from the implied pose.
   const Pose pose = sim_.ego_pose();
-  const Pose implied{pose.x, v[lane_offset] - 0.5 * w.lane_width, v[heading_error]};
-  const bool same_pose = std::abs(implied.y - pose.y) < 1e-9 && std::abs(implied.angle - std::remainder(pose.angle, 2.0 * std::numbers::pi)) < 1e-9;
+  const Pose implied{pose.x, v[lane_offset] + lane_centre_y(w), v[heading_error]};
+  const bool same_pose = std::abs(implied.y - pose.y) < kSamePoseTolerance &&
+                         std::abs(implied.angle - std::remainder(pose.angle, 2.0 * std::numbers::pi)) < kSamePoseTolerance;
   const std::vector<double> recast = same_pose ? std::vector<double>{} : sim_.cast_rays(implied, sim_.tracked());
   const std::vector<double>& other = same_pose ? sim_.other_hits() : recast;
 

@@ -26,6 +26,10 @@ constexpr std::array<const char*, kVarCount> kNames = {
     "lidar_clearance", "steer", "accel", "horizon_progress", "time_to_collision",
     "collision_risk", "accel_effort", "steer_effort", "lane_error_sq", "horizon_reward"};
 
+/// Weight of ped_committed in the crossing decision: it outweighs any threshold less intent
+/// (both in [0, 1]), so a committed pedestrian keeps walking.
+constexpr double kCommittedWeight = 2.0;
+
 double clamp_unit(double x) { return std::clamp(x, -1.0, 1.0); }
 
 }  // namespace
@@ -38,14 +42,14 @@ double pedestrian_intent(const PedestrianModel& model, double ego_speed_mps, dou
   if (std::abs(rel_x_m) < model.car_clearance) {
     gap_term = 0.0;  // the car is in the way
   } else if (rel_x_m > 0.0) {
-    gap_term = std::min(1.0, rel_x_m / std::max(ego_speed_mps, 0.1) / model.gap_saturation);
+    gap_term = std::min(1.0, rel_x_m / std::max(ego_speed_mps, model.gap_min_speed) / model.gap_saturation);
   }
   return model.signal_weight * crosswalk_walk * at_crosswalk + model.gap_weight * gap_term;
 }
 
 double pedestrian_moves(double committed, double intent, double threshold) {
   // The threshold mechanism of the spec: 1[2 committed + intent - threshold > 0].
-  return 2.0 * committed + intent - threshold > 0.0 ? 1.0 : 0.0;
+  return kCommittedWeight * committed + intent - threshold > 0.0 ? 1.0 : 0.0;
 }
 
 double pedestrian_detected(double present, double occluded, double rel_x_m, double rel_y_m,
@@ -144,10 +148,9 @@ bool pedestrian_conflicts(const WorldParams& world, const ReferenceModel& model,
   const double probe = std::max(speed_mps, model.probe_speed);
   const double half_x = 0.5 * world.car_length + world.pedestrian_radius + model.margin_x;
   const double half_y = 0.5 * world.car_width + world.pedestrian_radius + model.margin_y;
-  constexpr double dt = 0.1;
-  const int steps = static_cast<int>(std::lround(model.conflict_horizon / dt));
+  const int steps = static_cast<int>(std::lround(model.conflict_horizon / model.conflict_dt));
   for (int i = 0; i <= steps; ++i) {
-    const double t = i * dt;
+    const double t = i * model.conflict_dt;
     if (std::abs(rel_x_m + (vx_mps - probe) * t) < half_x && std::abs(rel_y_m + vy_mps * t) < half_y)
       return true;
   }
@@ -245,7 +248,7 @@ std::vector<VariableInfo> variable_table(const WorldParams& w) {
       {ego_speed, "continuous", "observed", 0, w.max_speed, "m/s"},
       {lane_offset, "continuous", "observed", -w.curb_y, w.curb_y, "m"},
       {heading_error, "continuous", "observed", -std::numbers::pi, std::numbers::pi, "rad"},
-      {crosswalk_distance, "continuous", "observed", 0, 100, "m"},
+      {crosswalk_distance, "continuous", "observed", 0, w.crosswalk_distance_max, "m"},
       {crosswalk_status, "binary", "observed", 0, 1, "1"},
       {ped_present, "binary", "latent", 0, 1, "1"},
       {ped_rel_x, "continuous", "observed", -range, range, "m"},
@@ -267,7 +270,7 @@ std::vector<VariableInfo> variable_table(const WorldParams& w) {
       {steer, "continuous", "action", -1, 1, "1"},
       {accel, "continuous", "action", -1, 1, "1"},
       {horizon_progress, "continuous", "latent", -20, 20, "m"},
-      {time_to_collision, "continuous", "latent", 0, 3, "s"},
+      {time_to_collision, "continuous", "latent", 0, OutcomeModel{}.collision_horizon, "s"},
       {collision_risk, "continuous", "cost", 0, 1, "1"},
       {accel_effort, "continuous", "latent", 0, 1, "1"},
       {steer_effort, "continuous", "latent", 0, 1, "1"},
@@ -363,22 +366,22 @@ json ground_truth_scm_json(const WorldParams& w, const ConditionParams& c) {
   set(ego_speed, {}, uniform_root(0.0, w.max_speed));
   set(lane_offset, {}, uniform_root(-w.curb_y, w.curb_y));
   set(heading_error, {}, uniform_root(-std::numbers::pi, std::numbers::pi));
-  set(crosswalk_distance, {}, uniform_root(0.0, 100.0));
+  set(crosswalk_distance, {}, uniform_root(0.0, w.crosswalk_distance_max));
   set(crosswalk_status, {}, bernoulli(w.signal_walk / w.signal_period));
   set(ped_present, {pedestrian_density},
       bernoulli(ctx.present_intercept, {{"pedestrian_density", ctx.present_per_density}}));
-  set(ped_rel_x, {}, uniform_root(-0.5 * w.car_length - 1.0, w.lidar_max_range));
+  set(ped_rel_x, {}, uniform_root(track_rear_x(w), w.lidar_max_range));
   set(ped_rel_y, {}, uniform_root(-w.lidar_max_range, w.lidar_max_range));
   set(ped_at_crosswalk, {}, bernoulli(ped.crosswalk_share));
   set(ped_committed, {}, bernoulli(0.5));
-  set(ped_threshold, {}, uniform_root(ped.jaywalk_threshold_lo, 1.0));  // 1: no pedestrian
+  set(ped_threshold, {}, uniform_root(ped.jaywalk_threshold_lo, ped.absent_threshold));
   set(ped_walk_vx, {}, uniform_root(-2.0, 2.0));
   set(ped_walk_vy, {}, uniform_root(-2.0, 2.0));
   custom_of(ped_intent, "driving_pedestrian_intent", {ego_speed, ped_rel_x, crosswalk_status, ped_at_crosswalk},
             {{"signal_weight", ped.signal_weight}, {"gap_weight", ped.gap_weight},
              {"gap_saturation_s", ped.gap_saturation}, {"car_clearance_m", ped.car_clearance}});
   set(ped_moving, {ped_committed, ped_intent, ped_threshold},
-      {{"type", "threshold"}, {"coef", {{"ped_committed", 2.0}, {"ped_intent", 1.0}, {"ped_threshold", -1.0}}},
+      {{"type", "threshold"}, {"coef", {{"ped_committed", kCommittedWeight}, {"ped_intent", 1.0}, {"ped_threshold", -1.0}}},
        {"intercept", 0.0}, {"threshold", 0.0}, {"noise", {{"type", "none"}}}});
   set(ped_vx, {ped_moving, ped_walk_vx}, product({"ped_moving", "ped_walk_vx"}));
   set(ped_vy, {ped_moving, ped_walk_vy}, product({"ped_moving", "ped_walk_vy"}));

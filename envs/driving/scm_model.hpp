@@ -57,19 +57,20 @@ const char* var_name(Var var);
 
 /// Fixed coefficients of the context mechanisms (linear; shared by the simulator and the spec).
 struct ContextModel {
+  double density_length = 100.0;            ///< m of road pedestrian_density counts pedestrians over
   double density_per_district = 4.0;        ///< pedestrians per 100 m per unit district
-  double density_noise_lo = 0.5, density_noise_hi = 1.5;
+  double density_noise_lo = 0.5, density_noise_hi = 1.5;  ///< pedestrians per 100 m, uniform
   double friction_dry = 0.9;                 ///< mu at rain 0
-  double friction_per_rain = -0.5;
+  double friction_per_rain = -0.5;           ///< mu per unit rain
   double friction_noise = 0.03;              ///< uniform half-width
   double visibility_clear = 60.0;            ///< m at fog 0
   double visibility_per_fog = -45.0;         ///< m per unit fog
-  double dropout_base = 0.02, dropout_per_fog = 0.3, dropout_per_fault = 0.35;
-  double miss_base = 0.03, miss_per_fog = 0.35, miss_per_fault = 0.4;
+  double dropout_base = 0.02, dropout_per_fog = 0.3, dropout_per_fault = 0.35;  ///< P(ray dropped)
+  double miss_base = 0.03, miss_per_fog = 0.35, miss_per_fault = 0.4;  ///< P(detection missed)
   double noise_base = 0.05, noise_per_fog = 0.6;  ///< m (velocities: m/s) of track noise sd
   double lidar_noise_per_track_noise = 0.3;  ///< LiDAR ranging sd / perception_noise_sd
   double visibility_reading_sd = 1.0;        ///< m
-  double rain_reading_sd = 0.03;
+  double rain_reading_sd = 0.03;             ///< unit rain
   /// Fitted on recorded episodes (docs/driving.md): P(ped_present) and P(ped_occluded) as
   /// clamped linear probabilities; the only mechanisms that summarize multi-step dynamics.
   double present_intercept = 0.43, present_per_density = 0.076;
@@ -81,12 +82,20 @@ struct PedestrianModel {
   double signal_weight = 0.3;   ///< intent from the walk signal (at a crosswalk)
   double gap_weight = 0.7;      ///< intent from the time gap to the ego
   double gap_saturation = 8.0;  ///< s, a gap this long gives the full gap term
+  double gap_min_speed = 0.1;   ///< m/s; the gap is taken at no less than this ego speed
   /// m; within this distance of the ego centre (along the road) the car is in the pedestrian's
   /// way (no gap); farther behind it the gap is free.
   double car_clearance = 4.5;
-  double crosswalk_threshold_lo = 0.6, crosswalk_threshold_hi = 0.95;
-  double jaywalk_threshold_lo = 0.5, jaywalk_threshold_hi = 0.9;
+  double crosswalk_threshold_lo = 0.6, crosswalk_threshold_hi = 0.95;  ///< intent, uniform
+  double jaywalk_threshold_lo = 0.5, jaywalk_threshold_hi = 0.9;      ///< intent, uniform
+  /// ped_threshold of an absent pedestrian: no intent reaches it (the upper end of its prior).
+  double absent_threshold = 1.0;
   double crosswalk_share = 0.75;  ///< fraction of pedestrians that cross at a crosswalk
+  double crosswalk_spread = 0.4;  ///< crossers wait within this fraction of crosswalk_width of its centre
+  double jaywalk_start_gap = 30.0;  ///< m past start_x before the first jay-walking gap
+  double left_share = 0.5;        ///< fraction of pedestrians that start on the left sidewalk
+  /// s; a pedestrian reaches the curb U(lo, hi) before an ego at target speed from the start would.
+  double arrival_lead_lo = 1.0, arrival_lead_hi = 10.0;
   double walk_speed_lo = 1.0, walk_speed_hi = 1.6;  ///< m/s
   double drift_max = 0.15;        ///< m/s along the road while crossing
 };
@@ -98,22 +107,23 @@ struct ReferenceModel {
   double heading_gain = 0.9;      ///< steer per rad of heading error
   double probe_speed = 4.0;       ///< m/s; conflicts are checked at no less than this speed
   double conflict_horizon = 6.0;  ///< s
+  double conflict_dt = 0.1;       ///< s, time step of the conflict check over the horizon
   double margin_x = 1.5, margin_y = 0.8;  ///< m added to the collision box for conflicts
   double stop_margin = 2.0;       ///< m kept between the bumper and the pedestrian
   double crosswalk_margin = 2.0;  ///< m kept before a crosswalk the pedestrian is on
   double planned_grip = 0.45;     ///< fraction of mu*g the controller plans to brake with
 };
 
-/// Horizons of the outcome nodes.
+/// Horizons and weights of the outcome nodes; the env reward charges the weights per control_dt.
 struct OutcomeModel {
   double progress_horizon = 1.0;   ///< s
   double collision_horizon = 3.0;  ///< s
   double integration_dt = 0.05;    ///< s
   double progress_weight = 10.0 / 195.0;  ///< per m of target-capped progress (= env reward)
   double accel_weight = 0.2;       ///< per horizon second (env: 0.02 per step)
-  double steer_weight = 0.1;
-  double lane_weight = 0.1;
-  double risk_weight = 2.0;
+  double steer_weight = 0.1;       ///< per horizon second (env: 0.01 per step)
+  double lane_weight = 0.1;        ///< per m^2 per horizon second (env: 0.01 per step)
+  double risk_weight = 2.0;        ///< per unit collision_risk
 };
 
 /// Pedestrian crossing intent in [0, 1]: signal term at a walk signal plus a time-gap term

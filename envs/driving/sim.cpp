@@ -15,7 +15,16 @@ constexpr std::uintptr_t kParkedTag = 2;
 constexpr std::uintptr_t kBuildingTag = 3;
 constexpr std::uintptr_t kPedestrianTag = 100;  ///< + pedestrian index
 
-constexpr double kFarAway = 1.0e4;  ///< m; where pending and gone pedestrians are parked
+constexpr double kFarAway = 1.0e4;       ///< m; where pending and gone pedestrians are parked
+constexpr double kFarAwaySpacing = 10.0;  ///< m between the parked pending pedestrians
+
+// Random streams of an episode's seed.
+constexpr std::uint64_t kEpisodeStream = 0;  ///< context, layout, pedestrian plans, ego start
+constexpr std::uint64_t kNoiseStream = 1;    ///< per-step observation noise draws
+
+/// Added to the rank (m ahead) of a pedestrian without a conflict: more than any distance, so
+/// conflicting pedestrians are tracked first.
+constexpr double kNoConflictRank = 1.0e3;
 
 b2Vec2 vec(double x, double y) { return {static_cast<float>(x), static_cast<float>(y)}; }
 
@@ -94,8 +103,8 @@ DrivingSim::DrivingSim(const DrivingSim& other)
 void DrivingSim::reset(const ConditionParams& condition, std::uint64_t seed) {
   const ContextModel ctx;
   const PedestrianModel model;
-  Rng rng = Rng::stream(seed, 0);
-  noise_rng_ = Rng::stream(seed, 1);
+  Rng rng = Rng::stream(seed, kEpisodeStream);
+  noise_rng_ = Rng::stream(seed, kNoiseStream);
 
   // Context, in the SCM's order and with its mechanisms.
   context_.district = rng.uniform();
@@ -126,32 +135,36 @@ void DrivingSim::reset(const ConditionParams& condition, std::uint64_t seed) {
   }
   pedestrians_.clear();
   const double run = world_.goal_x - world_.start_x;
-  const int count = static_cast<int>(context_.pedestrian_density * run / 100.0 + rng.uniform());
+  const int count = static_cast<int>(context_.pedestrian_density * run / ctx.density_length + rng.uniform());
   for (int i = 0; i < count; ++i) {
     PedestrianPlan plan;
     plan.at_crosswalk = rng.bernoulli(model.crosswalk_share);
     if (plan.at_crosswalk) {
       const double c = crosswalks_[rng.below(crosswalks_.size())];
-      plan.x = c + rng.uniform(-0.4, 0.4) * world_.crosswalk_width;
+      plan.x = c + rng.uniform(-model.crosswalk_spread, model.crosswalk_spread) * world_.crosswalk_width;
       plan.threshold = rng.uniform(model.crosswalk_threshold_lo, model.crosswalk_threshold_hi);
     } else {
       // Jay-walkers step out from the gap between two parking slots.
-      const int first = static_cast<int>(std::ceil((world_.start_x + 30.0) / world_.parking_slot));
+      const int first = static_cast<int>(std::ceil((world_.start_x + model.jaywalk_start_gap) / world_.parking_slot));
       const int last = static_cast<int>(world_.goal_x / world_.parking_slot);
       plan.x = (first + static_cast<int>(rng.below(static_cast<std::uint64_t>(last - first + 1)))) * world_.parking_slot;
       plan.threshold = rng.uniform(model.jaywalk_threshold_lo, model.jaywalk_threshold_hi);
     }
-    plan.side = rng.bernoulli(0.5) ? 1.0 : -1.0;
+    plan.side = rng.bernoulli(model.left_share) ? 1.0 : -1.0;
     plan.walk_speed = rng.uniform(model.walk_speed_lo, model.walk_speed_hi);
     plan.drift = rng.uniform(-model.drift_max, model.drift_max);
-    plan.spawn_time = std::max(0.0, (plan.x - world_.start_x) / world_.target_speed - rng.uniform(1.0, 10.0));
+    plan.spawn_time = std::max(0.0, (plan.x - world_.start_x) / world_.target_speed -
+                                        rng.uniform(model.arrival_lead_lo, model.arrival_lead_hi));
     pedestrians_.push_back({plan, PedestrianPhase::pending, 0.0, false, false, nullptr});
   }
 
   build_world();
-  const double lane_centre = -0.5 * world_.lane_width;
-  set_ego_state({world_.start_x, lane_centre + rng.uniform(-0.3, 0.3), rng.uniform(-0.05, 0.05)},
-                rng.uniform(5.0, 9.0));
+  // The speed is drawn first: the draws were once the arguments of one call, which GCC
+  // evaluates right to left, and the episodes of a seed stay what they were.
+  const double speed = rng.uniform(world_.start_speed_lo, world_.start_speed_hi);
+  const double lateral = rng.uniform(-world_.start_lateral_jitter, world_.start_lateral_jitter);
+  const double heading = rng.uniform(-world_.start_heading_jitter, world_.start_heading_jitter);
+  set_ego_state({world_.start_x, lane_centre_y(world_) + lateral, heading}, speed);
   steps_ = 0;
   update_pedestrians();
   sense();
@@ -172,7 +185,8 @@ void DrivingSim::build_world() {
   }
   b2EdgeShape building;
   for (double side : {-1.0, 1.0}) {
-    building.SetTwoSided(vec(-50.0, side * world_.building_y), vec(world_.goal_x + 100.0, side * world_.building_y));
+    building.SetTwoSided(vec(world_.building_start_x, side * world_.building_y),
+                         vec(world_.goal_x + world_.building_past_goal, side * world_.building_y));
     const b2FixtureDef def = fixture_def(&building, kBuildingTag, 0.0f);
     ground->CreateFixture(&def);
   }
@@ -180,7 +194,7 @@ void DrivingSim::build_world() {
   b2BodyDef ego_def;
   ego_def.type = b2_dynamicBody;
   ego_def.allowSleep = false;
-  ego_def.position = vec(world_.start_x, -0.5 * world_.lane_width);
+  ego_def.position = vec(world_.start_x, lane_centre_y(world_));
   ego_ = w.CreateBody(&ego_def);
   b2PolygonShape car;
   car.SetAsBox(static_cast<float>(0.5 * world_.car_length), static_cast<float>(0.5 * world_.car_width));
@@ -194,7 +208,7 @@ void DrivingSim::build_world() {
     b2BodyDef def;
     def.type = b2_kinematicBody;
     def.allowSleep = false;
-    def.position = vec(kFarAway + 10.0 * static_cast<double>(i), kFarAway);
+    def.position = vec(kFarAway + kFarAwaySpacing * static_cast<double>(i), kFarAway);
     pedestrians_[i].body = w.CreateBody(&def);
     const b2FixtureDef fixture = fixture_def(&person, kPedestrianTag + i, 1.0f);
     pedestrians_[i].body->CreateFixture(&fixture);
@@ -240,7 +254,8 @@ void DrivingSim::apply_tyre_forces(double steer_command, double accel_command, d
     const double scale = grip / demand;
     a_long *= scale;
     a_lat *= scale;
-    if (std::abs(v_forward) > 0.1) yaw_rate = std::clamp(yaw_rate, -grip / std::abs(v_forward), grip / std::abs(v_forward));
+    if (std::abs(v_forward) > world_.yaw_limit_min_speed)
+      yaw_rate = std::clamp(yaw_rate, -grip / std::abs(v_forward), grip / std::abs(v_forward));
   }
   const double mass = ego_->GetMass();
   ego_->ApplyForceToCenter(vec(mass * (a_long * forward.x + a_lat * left.x), mass * (a_long * forward.y + a_lat * left.y)),
@@ -252,7 +267,7 @@ void DrivingSim::integrate(double steer_command, double accel_command) {
   const double dt = world_.control_dt / world_.physics_substeps;
   for (int i = 0; i < world_.physics_substeps; ++i) {
     apply_tyre_forces(steer_command, accel_command, dt);
-    b2world_->Step(static_cast<float>(dt), 1, 1);
+    b2world_->Step(static_cast<float>(dt), world_.velocity_iterations, world_.position_iterations);
   }
 }
 
@@ -267,11 +282,12 @@ SimStep DrivingSim::step(double steer_command, double accel_command) {
   const double speed = ego_speed();
   const OutcomeModel outcome;
   const double capped = std::min(speed, world_.target_speed) - std::max(0.0, speed - world_.target_speed);
-  const double lane_error = pose.y + 0.5 * world_.lane_width;
-  result.reward = outcome.progress_weight * capped * world_.control_dt -
-                  0.1 * outcome.accel_weight * accel_command * accel_command -
-                  0.1 * outcome.steer_weight * steer_command * steer_command -
-                  0.1 * outcome.lane_weight * lane_error * lane_error;
+  const double dt = world_.control_dt;  // the outcome weights are per second
+  const double lane_error = pose.y - lane_centre_y(world_);
+  result.reward = outcome.progress_weight * capped * dt -
+                  dt * outcome.accel_weight * accel_command * accel_command -
+                  dt * outcome.steer_weight * steer_command * steer_command -
+                  dt * outcome.lane_weight * lane_error * lane_error;
   result.collided = ego_collides();
   if (result.collided) result.reward -= world_.collision_penalty;
   result.reached_goal = !result.collided && pose.x >= world_.goal_x;
@@ -355,11 +371,11 @@ void DrivingSim::select_tracked() {
     const b2Vec2 v = p.body->GetLinearVelocity();
     const double rel_x = c * (at.x - pose.x) + s * (at.y - pose.y);
     const double rel_y = -s * (at.x - pose.x) + c * (at.y - pose.y);
-    if (rel_x < -(0.5 * world_.car_length + 1.0) || rel_x > world_.lidar_max_range) continue;
+    if (rel_x < track_rear_x(world_) || rel_x > world_.lidar_max_range) continue;
     const double vx = c * v.x + s * v.y, vy = -s * v.x + c * v.y;
     // Conflicting pedestrians first (nearest of them), then the nearest of the others.
     const bool conflict = pedestrian_conflicts(world_, reference, speed, rel_x, rel_y, vx, vy);
-    const double key = (conflict ? 0.0 : 1.0e3) + rel_x;
+    const double key = (conflict ? 0.0 : kNoConflictRank) + rel_x;
     if (key < best) {
       best = key;
       tracked_ = static_cast<int>(i);
@@ -410,6 +426,7 @@ void DrivingSim::sense() {
 }
 
 Values DrivingSim::scm_values() const {
+  const PedestrianModel model;
   Values v{};
   v[Var::district] = context_.district;
   v[Var::rain_intensity] = context_.rain;
@@ -421,10 +438,10 @@ Values DrivingSim::scm_values() const {
 
   const Pose pose = ego_pose();
   v[Var::ego_speed] = ego_speed();
-  v[Var::lane_offset] = pose.y + 0.5 * world_.lane_width;
+  v[Var::lane_offset] = pose.y - lane_centre_y(world_);
   v[Var::heading_error] = wrap_angle(pose.angle);
   const double front = pose.x + 0.5 * world_.car_length;
-  double distance = 100.0;
+  double distance = world_.crosswalk_distance_max;
   for (double centre : crosswalks_) {
     if (centre + 0.5 * world_.crosswalk_width >= front)
       distance = std::min(distance, std::max(0.0, centre - 0.5 * world_.crosswalk_width - front));
@@ -434,7 +451,7 @@ Values DrivingSim::scm_values() const {
 
   // The tracked pedestrian (an absent one is a far, still sentinel the mechanisms ignore).
   v[Var::ped_rel_x] = world_.lidar_max_range;
-  v[Var::ped_threshold] = 1.0;
+  v[Var::ped_threshold] = model.absent_threshold;
   if (tracked_ >= 0) {
     const Pedestrian& p = pedestrians_[static_cast<std::size_t>(tracked_)];
     const double c = std::cos(pose.angle), s = std::sin(pose.angle);
