@@ -217,207 +217,256 @@ void derive_values(const WorldParams& world, Values& v, bool keep_action) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Spec export.
+// Spec export: a table with one row per variable (in Var order), written out by one loop.
 
 namespace {
 
-struct VariableInfo {
-  Var var;
-  const char* kind;
-  const char* role;
-  double lo, hi;
-  const char* units;
+/// Additive uniform noise on [lo, hi]; none when hi <= lo.
+struct Noise {
+  double lo = 0.0, hi = 0.0;
 };
 
-/// Kind, role, bounds and units of every variable (in Var order).
-std::vector<VariableInfo> variable_table(const WorldParams& w) {
-  using enum Var;
-  const double range = w.lidar_max_range;
-  return {
-      {district, "continuous", "latent", 0, 1, "1"},
-      {rain_intensity, "continuous", "observed", 0, 1, "1"},
-      {fog_density, "continuous", "observed", 0, 1, "1"},
-      {pedestrian_density, "continuous", "latent", 0, 6, "1/100m"},
-      {parking_occupancy, "continuous", "latent", 0, 1, "1"},
-      {sensor_fault, "binary", "latent", 0, 1, "1"},
-      {road_friction, "continuous", "latent", 0.3, 1, "1"},
-      {visibility_range, "continuous", "latent", 0, range, "m"},
-      {lidar_dropout, "continuous", "latent", 0, 1, "1"},
-      {detection_miss_rate, "continuous", "latent", 0, 1, "1"},
-      {perception_noise_sd, "continuous", "latent", 0, 1, "m"},
-      {ego_speed, "continuous", "observed", 0, w.max_speed, "m/s"},
-      {lane_offset, "continuous", "observed", -w.curb_y, w.curb_y, "m"},
-      {heading_error, "continuous", "observed", -std::numbers::pi, std::numbers::pi, "rad"},
-      {crosswalk_distance, "continuous", "observed", 0, w.crosswalk_distance_max, "m"},
-      {crosswalk_status, "binary", "observed", 0, 1, "1"},
-      {ped_present, "binary", "latent", 0, 1, "1"},
-      {ped_rel_x, "continuous", "observed", -range, range, "m"},
-      {ped_rel_y, "continuous", "observed", -range, range, "m"},
-      {ped_at_crosswalk, "binary", "latent", 0, 1, "1"},
-      {ped_committed, "binary", "latent", 0, 1, "1"},
-      {ped_threshold, "continuous", "latent", 0, 1, "1"},
-      {ped_walk_vx, "continuous", "latent", -2, 2, "m/s"},
-      {ped_walk_vy, "continuous", "latent", -2, 2, "m/s"},
-      {ped_intent, "continuous", "latent", 0, 1, "1"},
-      {ped_moving, "binary", "latent", 0, 1, "1"},
-      {ped_vx, "continuous", "observed", -2, 2, "m/s"},
-      {ped_vy, "continuous", "observed", -2, 2, "m/s"},
-      {ped_occluded, "binary", "latent", 0, 1, "1"},
-      {detection_draw, "continuous", "latent", 0, 1, "1"},
-      {ped_detected, "binary", "observed", 0, 1, "1"},
-      {static_clearance, "continuous", "latent", 0, range, "m"},
-      {lidar_clearance, "continuous", "observed", 0, range, "m"},
-      {steer, "continuous", "action", -1, 1, "1"},
-      {accel, "continuous", "action", -1, 1, "1"},
-      {horizon_progress, "continuous", "latent", -20, 20, "m"},
-      {time_to_collision, "continuous", "latent", 0, OutcomeModel{}.collision_horizon, "s"},
-      {collision_risk, "continuous", "cost", 0, 1, "1"},
-      {accel_effort, "continuous", "latent", 0, 1, "1"},
-      {steer_effort, "continuous", "latent", 0, 1, "1"},
-      {lane_error_sq, "continuous", "latent", 0, w.curb_y * w.curb_y, "m^2"},
-      {horizon_reward, "continuous", "reward", -5, 1, "1"},
+using Terms = std::vector<std::pair<Var, double>>;          ///< (input, coefficient)
+using Params = std::vector<std::pair<const char*, double>>;  ///< (key, value) of a custom mechanism
+
+/// A mechanism as the table writes it (DESIGN.md §3; the JSON keys: docs/scm-format.md).
+struct Mechanism {
+  enum class Type {
+    prior,      ///< a root drawn uniformly over the variable's bounds (written as `linear`)
+    linear,     ///< intercept + Σ coef·input + noise; a root without inputs
+    threshold,  ///< 1[intercept + Σ coef·input + noise > 0]
+    product,    ///< the product of the inputs (one input twice: its square)
+    custom,     ///< the registered C++ function `function` of the inputs, with `params`
   };
+  Type type = Type::linear;
+  std::vector<Var> inputs;   ///< linear, threshold: the terms' variables; product: the factors
+  std::vector<double> coef;  ///< linear, threshold: one per input
+  double intercept = 0.0;
+  Noise noise;
+  const char* function = "";
+  Params params;
+};
+
+Mechanism prior() {
+  Mechanism m;
+  m.type = Mechanism::Type::prior;
+  return m;
 }
 
-json uniform_noise(double lo, double hi) {
-  if (hi <= lo) return {{"type", "none"}};
-  return {{"type", "uniform"}, {"lo", lo}, {"hi", hi}};
+/// The linear and threshold forms: intercept + Σ coef·input + noise.
+Mechanism affine(Mechanism::Type type, const Terms& terms, double intercept, Noise noise) {
+  Mechanism m;
+  m.type = type;
+  for (const auto& [input, coef] : terms) {
+    m.inputs.push_back(input);
+    m.coef.push_back(coef);
+  }
+  m.intercept = intercept;
+  m.noise = noise;
+  return m;
+}
+
+Mechanism linear(const Terms& terms, double intercept, Noise noise = {}) {
+  return affine(Mechanism::Type::linear, terms, intercept, noise);
 }
 
 /// A root drawn uniformly over [lo, hi] (a constant when lo == hi).
-json uniform_root(double lo, double hi) {
-  return {{"type", "linear"}, {"intercept", hi <= lo ? lo : 0.0}, {"noise", uniform_noise(lo, hi)}};
+Mechanism uniform(double lo, double hi) { return linear({}, hi <= lo ? lo : 0.0, {lo, hi}); }
+
+Mechanism threshold(const Terms& terms, double intercept) {
+  return affine(Mechanism::Type::threshold, terms, intercept, {});
 }
 
 /// A binary root (or a clamped linear probability) as a threshold on uniform noise:
 /// 1[intercept + coef·pa + U(-1, 0) > 0] has probability clamp(intercept + coef·pa, 0, 1).
-json bernoulli(double intercept, json coef = json::object()) {
-  json m = {{"type", "threshold"}, {"intercept", intercept}, {"threshold", 0.0},
-            {"noise", {{"type", "uniform"}, {"lo", -1.0}, {"hi", 0.0}}}};
-  if (!coef.empty()) m["coef"] = std::move(coef);
+Mechanism bernoulli(double intercept, const Terms& terms = {}) {
+  return affine(Mechanism::Type::threshold, terms, intercept, {-1.0, 0.0});
+}
+
+Mechanism product(std::vector<Var> factors) {
+  Mechanism m;
+  m.type = Mechanism::Type::product;
+  m.inputs = std::move(factors);
   return m;
 }
 
-json linear(json coef, double intercept, json noise = {{"type", "none"}}) {
-  return {{"type", "linear"}, {"coef", std::move(coef)}, {"intercept", intercept}, {"noise", std::move(noise)}};
+Mechanism custom(const char* function, std::vector<Var> parents, Params params = {}) {
+  Mechanism m;
+  m.type = Mechanism::Type::custom;
+  m.function = function;
+  m.inputs = std::move(parents);
+  m.params = std::move(params);
+  return m;
 }
 
-json product(std::vector<std::string> factors) {
-  return {{"type", "product"}, {"factors", std::move(factors)}, {"noise", {{"type", "none"}}}};
+/// One variable of the spec: kind, role, bounds, units and mechanism.
+struct VariableRow {
+  Var var;
+  const char* kind;  ///< continuous | binary
+  const char* role;  ///< observed | latent | action | reward | cost
+  double lo, hi;     ///< bounds, in `units`
+  const char* units;
+  Mechanism mechanism;
+};
+
+/// The ground-truth SCM of condition `c`: every variable, in Var order.
+std::array<VariableRow, kVarCount> scm_table(const WorldParams& w, const ConditionParams& c) {
+  using enum Var;
+  const ContextModel ctx;
+  const PedestrianModel ped;
+  const OutcomeModel out;
+  const double range = w.lidar_max_range;
+  // The district is the latent common cause of fog (train-like conditions only) and of the
+  // pedestrian density (always).
+  const Mechanism fog = c.fog_district_coef != 0.0
+                            ? linear({{district, c.fog_district_coef}}, 0.0, {c.fog_lo, c.fog_hi})
+                            : uniform(c.fog_lo, c.fog_hi);
+  return {{
+      // Context.
+      {district, "continuous", "latent", 0, 1, "1", prior()},
+      {rain_intensity, "continuous", "observed", 0, 1, "1", uniform(c.rain_lo, c.rain_hi)},
+      {fog_density, "continuous", "observed", 0, 1, "1", fog},
+      {pedestrian_density, "continuous", "latent", 0, 6, "1/100m",
+       linear({{district, ctx.density_per_district}}, 0.0, {ctx.density_noise_lo, ctx.density_noise_hi})},
+      {parking_occupancy, "continuous", "latent", 0, 1, "1", uniform(c.parking_lo, c.parking_hi)},
+      {sensor_fault, "binary", "latent", 0, 1, "1", uniform(c.sensor_fault, c.sensor_fault)},
+      {road_friction, "continuous", "latent", 0.3, 1, "1",
+       linear({{rain_intensity, ctx.friction_per_rain}}, ctx.friction_dry, {-ctx.friction_noise, ctx.friction_noise})},
+      {visibility_range, "continuous", "latent", 0, range, "m",
+       linear({{fog_density, ctx.visibility_per_fog}}, ctx.visibility_clear)},
+      {lidar_dropout, "continuous", "latent", 0, 1, "1",
+       linear({{fog_density, ctx.dropout_per_fog}, {sensor_fault, ctx.dropout_per_fault}}, ctx.dropout_base)},
+      {detection_miss_rate, "continuous", "latent", 0, 1, "1",
+       linear({{fog_density, ctx.miss_per_fog}, {sensor_fault, ctx.miss_per_fault}}, ctx.miss_base)},
+      {perception_noise_sd, "continuous", "latent", 0, 1, "m",
+       linear({{fog_density, ctx.noise_per_fog}}, ctx.noise_base)},
+
+      // State roots: their values come from the simulated history; the mechanisms are sampling
+      // priors over the variable's range (docs/driving.md).
+      {ego_speed, "continuous", "observed", 0, w.max_speed, "m/s", prior()},
+      {lane_offset, "continuous", "observed", -w.curb_y, w.curb_y, "m", prior()},
+      {heading_error, "continuous", "observed", -std::numbers::pi, std::numbers::pi, "rad", prior()},
+      {crosswalk_distance, "continuous", "observed", 0, w.crosswalk_distance_max, "m", prior()},
+      {crosswalk_status, "binary", "observed", 0, 1, "1", bernoulli(w.signal_walk / w.signal_period)},
+      {ped_present, "binary", "latent", 0, 1, "1",
+       bernoulli(ctx.present_intercept, {{pedestrian_density, ctx.present_per_density}})},
+      {ped_rel_x, "continuous", "observed", -range, range, "m", uniform(track_rear_x(w), range)},
+      {ped_rel_y, "continuous", "observed", -range, range, "m", prior()},
+      {ped_at_crosswalk, "binary", "latent", 0, 1, "1", bernoulli(ped.crosswalk_share)},
+      {ped_committed, "binary", "latent", 0, 1, "1", bernoulli(0.5)},
+      {ped_threshold, "continuous", "latent", 0, 1, "1", uniform(ped.jaywalk_threshold_lo, ped.absent_threshold)},
+      {ped_walk_vx, "continuous", "latent", -2, 2, "m/s", prior()},
+      {ped_walk_vy, "continuous", "latent", -2, 2, "m/s", prior()},
+      {ped_intent, "continuous", "latent", 0, 1, "1",
+       custom("driving_pedestrian_intent", {ego_speed, ped_rel_x, crosswalk_status, ped_at_crosswalk},
+              {{"signal_weight", ped.signal_weight}, {"gap_weight", ped.gap_weight},
+               {"gap_saturation_s", ped.gap_saturation}, {"car_clearance_m", ped.car_clearance}})},
+      {ped_moving, "binary", "latent", 0, 1, "1",
+       threshold({{ped_committed, kCommittedWeight}, {ped_intent, 1.0}, {ped_threshold, -1.0}}, 0.0)},
+      {ped_vx, "continuous", "observed", -2, 2, "m/s", product({ped_moving, ped_walk_vx})},
+      {ped_vy, "continuous", "observed", -2, 2, "m/s", product({ped_moving, ped_walk_vy})},
+
+      // Perception. Only a present pedestrian can be occluded: the -1 + present shifts the
+      // probability to 0.
+      {ped_occluded, "binary", "latent", 0, 1, "1",
+       bernoulli(ctx.occluded_intercept - 1.0, {{parking_occupancy, ctx.occluded_per_parking}, {ped_present, 1.0}})},
+      {detection_draw, "continuous", "latent", 0, 1, "1", prior()},
+      {ped_detected, "binary", "observed", 0, 1, "1",
+       custom("driving_pedestrian_detected", {ped_present, ped_occluded, ped_rel_x, ped_rel_y, visibility_range,
+                                              detection_miss_rate, detection_draw})},
+      {static_clearance, "continuous", "latent", 0, range, "m", prior()},
+      {lidar_clearance, "continuous", "observed", 0, range, "m",
+       custom("driving_front_clearance", {static_clearance, ped_present, ped_rel_x, ped_rel_y, visibility_range})},
+
+      // The reference controller (only true causes).
+      {steer, "continuous", "action", -1, 1, "1", custom("driving_reference_steer", {lane_offset, heading_error})},
+      {accel, "continuous", "action", -1, 1, "1",
+       custom("driving_reference_accel",
+              {ego_speed, road_friction, crosswalk_distance, ped_present, ped_rel_x, ped_rel_y, ped_vx, ped_vy})},
+
+      // What the action causes.
+      {horizon_progress, "continuous", "latent", -20, 20, "m",
+       custom("driving_horizon_progress", {ego_speed, accel, road_friction}, {{"horizon_s", out.progress_horizon}})},
+      {time_to_collision, "continuous", "latent", 0, out.collision_horizon, "s",
+       custom("driving_time_to_collision",
+              {ego_speed, accel, road_friction, ped_present, ped_rel_x, ped_rel_y, ped_vx, ped_vy},
+              {{"horizon_s", out.collision_horizon}})},
+      {collision_risk, "continuous", "cost", 0, 1, "1",
+       linear({{time_to_collision, -1.0 / out.collision_horizon}}, 1.0)},
+      {accel_effort, "continuous", "latent", 0, 1, "1", product({accel, accel})},
+      {steer_effort, "continuous", "latent", 0, 1, "1", product({steer, steer})},
+      {lane_error_sq, "continuous", "latent", 0, w.curb_y * w.curb_y, "m^2", product({lane_offset, lane_offset})},
+      {horizon_reward, "continuous", "reward", -5, 1, "1",
+       linear({{horizon_progress, out.progress_weight}, {accel_effort, -out.accel_weight},
+               {steer_effort, -out.steer_weight}, {lane_error_sq, -out.lane_weight},
+               {collision_risk, -out.risk_weight}},
+              0.0)},
+  }};
 }
 
-json custom(const std::string& function, std::vector<std::string> parents, json params = json::object()) {
-  return {{"type", "custom"}, {"function", function}, {"parents", std::move(parents)},
-          {"params", std::move(params)}, {"noise", {{"type", "none"}}}};
+json noise_json(const Noise& noise) {
+  if (noise.hi <= noise.lo) return {{"type", "none"}};
+  return {{"type", "uniform"}, {"lo", noise.lo}, {"hi", noise.hi}};
+}
+
+json names_json(const std::vector<Var>& vars) {
+  json names = json::array();
+  for (Var var : vars) names.push_back(var_name(var));
+  return names;
+}
+
+/// The spec's mechanism object (a prior already resolved to its uniform root).
+json mechanism_json(const Mechanism& m) {
+  using Type = Mechanism::Type;
+  switch (m.type) {
+    case Type::linear:
+    case Type::threshold: {
+      json out = {{"type", m.type == Type::linear ? "linear" : "threshold"}, {"intercept", m.intercept},
+                  {"noise", noise_json(m.noise)}};
+      if (m.type == Type::threshold) out["threshold"] = 0.0;
+      if (!m.inputs.empty()) {
+        json coef = json::object();
+        for (std::size_t i = 0; i < m.inputs.size(); ++i) coef[var_name(m.inputs[i])] = m.coef[i];
+        out["coef"] = std::move(coef);
+      }
+      return out;
+    }
+    case Type::product:
+      return {{"type", "product"}, {"factors", names_json(m.inputs)}, {"noise", noise_json(Noise{})}};
+    case Type::custom: {
+      json params = json::object();
+      for (const auto& [key, value] : m.params) params[key] = value;
+      return {{"type", "custom"}, {"function", m.function}, {"parents", names_json(m.inputs)},
+              {"params", std::move(params)}, {"noise", noise_json(Noise{})}};
+    }
+    case Type::prior:
+      break;
+  }
+  throw std::logic_error("driving: mechanism_json() of an unresolved prior");
 }
 
 }  // namespace
 
 json ground_truth_scm_json(const WorldParams& w, const ConditionParams& c) {
-  using enum Var;
-  const ContextModel ctx;
-  const PedestrianModel ped;
-  const OutcomeModel out;
   json variables = json::array();
-  for (const VariableInfo& info : variable_table(w)) {
-    variables.push_back({{"name", var_name(info.var)}, {"kind", info.kind}, {"role", info.role},
-                         {"bounds", {info.lo, info.hi}}, {"units", info.units}});
-  }
   json edges = json::array();
   json mechanisms = json::object();
-  auto set = [&](Var var, std::vector<Var> parents, json mechanism) {
-    for (Var parent : parents) edges.push_back({var_name(parent), var_name(var)});
-    mechanisms[var_name(var)] = std::move(mechanism);
-  };
-  auto names = [](std::vector<Var> vars) {
-    std::vector<std::string> out;
-    for (Var v : vars) out.emplace_back(var_name(v));
-    return out;
-  };
-  auto custom_of = [&](Var var, const std::string& fn, std::vector<Var> parents, json params = json::object()) {
-    set(var, parents, custom(fn, names(parents), std::move(params)));
-  };
-
-  // Context: the district is the latent common cause of fog (train-like conditions only) and
-  // of pedestrian density (always).
-  set(district, {}, uniform_root(0.0, 1.0));
-  set(rain_intensity, {}, uniform_root(c.rain_lo, c.rain_hi));
-  if (c.fog_district_coef != 0.0) {
-    set(fog_density, {district}, linear({{"district", c.fog_district_coef}}, 0.0, uniform_noise(c.fog_lo, c.fog_hi)));
-  } else {
-    set(fog_density, {}, uniform_root(c.fog_lo, c.fog_hi));
+  const std::array<VariableRow, kVarCount> table = scm_table(w, c);
+  for (int i = 0; i < kVarCount; ++i) {
+    const VariableRow& row = table[static_cast<std::size_t>(i)];
+    if (row.var != Var(i)) throw std::logic_error("driving: the SCM table is out of Var order");
+    const char* name = var_name(row.var);
+    variables.push_back({{"name", name}, {"kind", row.kind}, {"role", row.role}, {"bounds", {row.lo, row.hi}},
+                         {"units", row.units}});
+    const Mechanism mechanism =
+        row.mechanism.type == Mechanism::Type::prior ? uniform(row.lo, row.hi) : row.mechanism;
+    std::vector<Var> parents;  // the inputs, each once
+    for (Var input : mechanism.inputs) {
+      if (std::find(parents.begin(), parents.end(), input) == parents.end()) parents.push_back(input);
+    }
+    for (Var parent : parents) edges.push_back({var_name(parent), name});
+    mechanisms[name] = mechanism_json(mechanism);
   }
-  set(pedestrian_density, {district},
-      linear({{"district", ctx.density_per_district}}, 0.0, uniform_noise(ctx.density_noise_lo, ctx.density_noise_hi)));
-  set(parking_occupancy, {}, uniform_root(c.parking_lo, c.parking_hi));
-  set(sensor_fault, {}, uniform_root(c.sensor_fault, c.sensor_fault));
-  set(road_friction, {rain_intensity},
-      linear({{"rain_intensity", ctx.friction_per_rain}}, ctx.friction_dry,
-             uniform_noise(-ctx.friction_noise, ctx.friction_noise)));
-  set(visibility_range, {fog_density}, linear({{"fog_density", ctx.visibility_per_fog}}, ctx.visibility_clear));
-  set(lidar_dropout, {fog_density, sensor_fault},
-      linear({{"fog_density", ctx.dropout_per_fog}, {"sensor_fault", ctx.dropout_per_fault}}, ctx.dropout_base));
-  set(detection_miss_rate, {fog_density, sensor_fault},
-      linear({{"fog_density", ctx.miss_per_fog}, {"sensor_fault", ctx.miss_per_fault}}, ctx.miss_base));
-  set(perception_noise_sd, {fog_density}, linear({{"fog_density", ctx.noise_per_fog}}, ctx.noise_base));
-
-  // State roots: their values come from the simulated history; the mechanisms are sampling
-  // priors over the variable's range (docs/driving.md).
-  set(ego_speed, {}, uniform_root(0.0, w.max_speed));
-  set(lane_offset, {}, uniform_root(-w.curb_y, w.curb_y));
-  set(heading_error, {}, uniform_root(-std::numbers::pi, std::numbers::pi));
-  set(crosswalk_distance, {}, uniform_root(0.0, w.crosswalk_distance_max));
-  set(crosswalk_status, {}, bernoulli(w.signal_walk / w.signal_period));
-  set(ped_present, {pedestrian_density},
-      bernoulli(ctx.present_intercept, {{"pedestrian_density", ctx.present_per_density}}));
-  set(ped_rel_x, {}, uniform_root(track_rear_x(w), w.lidar_max_range));
-  set(ped_rel_y, {}, uniform_root(-w.lidar_max_range, w.lidar_max_range));
-  set(ped_at_crosswalk, {}, bernoulli(ped.crosswalk_share));
-  set(ped_committed, {}, bernoulli(0.5));
-  set(ped_threshold, {}, uniform_root(ped.jaywalk_threshold_lo, ped.absent_threshold));
-  set(ped_walk_vx, {}, uniform_root(-2.0, 2.0));
-  set(ped_walk_vy, {}, uniform_root(-2.0, 2.0));
-  custom_of(ped_intent, "driving_pedestrian_intent", {ego_speed, ped_rel_x, crosswalk_status, ped_at_crosswalk},
-            {{"signal_weight", ped.signal_weight}, {"gap_weight", ped.gap_weight},
-             {"gap_saturation_s", ped.gap_saturation}, {"car_clearance_m", ped.car_clearance}});
-  set(ped_moving, {ped_committed, ped_intent, ped_threshold},
-      {{"type", "threshold"}, {"coef", {{"ped_committed", kCommittedWeight}, {"ped_intent", 1.0}, {"ped_threshold", -1.0}}},
-       {"intercept", 0.0}, {"threshold", 0.0}, {"noise", {{"type", "none"}}}});
-  set(ped_vx, {ped_moving, ped_walk_vx}, product({"ped_moving", "ped_walk_vx"}));
-  set(ped_vy, {ped_moving, ped_walk_vy}, product({"ped_moving", "ped_walk_vy"}));
-
-  // Perception.
-  // Only a present pedestrian can be occluded: the -1 + present shifts the probability to 0.
-  set(ped_occluded, {parking_occupancy, ped_present},
-      bernoulli(ctx.occluded_intercept - 1.0, {{"parking_occupancy", ctx.occluded_per_parking}, {"ped_present", 1.0}}));
-  set(detection_draw, {}, uniform_root(0.0, 1.0));
-  custom_of(ped_detected, "driving_pedestrian_detected",
-            {ped_present, ped_occluded, ped_rel_x, ped_rel_y, visibility_range, detection_miss_rate, detection_draw});
-  set(static_clearance, {}, uniform_root(0.0, w.lidar_max_range));
-  custom_of(lidar_clearance, "driving_front_clearance",
-            {static_clearance, ped_present, ped_rel_x, ped_rel_y, visibility_range});
-
-  // The reference controller (only true causes).
-  custom_of(steer, "driving_reference_steer", {lane_offset, heading_error});
-  custom_of(accel, "driving_reference_accel",
-            {ego_speed, road_friction, crosswalk_distance, ped_present, ped_rel_x, ped_rel_y, ped_vx, ped_vy});
-
-  // What the action causes.
-  custom_of(horizon_progress, "driving_horizon_progress", {ego_speed, accel, road_friction},
-            {{"horizon_s", out.progress_horizon}});
-  custom_of(time_to_collision, "driving_time_to_collision",
-            {ego_speed, accel, road_friction, ped_present, ped_rel_x, ped_rel_y, ped_vx, ped_vy},
-            {{"horizon_s", out.collision_horizon}});
-  set(collision_risk, {time_to_collision}, linear({{"time_to_collision", -1.0 / out.collision_horizon}}, 1.0));
-  set(accel_effort, {accel}, product({"accel", "accel"}));
-  set(steer_effort, {steer}, product({"steer", "steer"}));
-  set(lane_error_sq, {lane_offset}, product({"lane_offset", "lane_offset"}));
-  set(horizon_reward, {horizon_progress, accel_effort, steer_effort, lane_error_sq, collision_risk},
-      linear({{"horizon_progress", out.progress_weight}, {"accel_effort", -out.accel_weight},
-              {"steer_effort", -out.steer_weight}, {"lane_error_sq", -out.lane_weight},
-              {"collision_risk", -out.risk_weight}},
-             0.0));
-
   return {{"name", "driving/" + c.name}, {"variables", std::move(variables)}, {"edges", std::move(edges)},
           {"mechanisms", std::move(mechanisms)}};
 }
