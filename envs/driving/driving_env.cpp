@@ -90,7 +90,7 @@ Eigen::VectorXd DrivingEnv::render(const Values& v) const {
   const Pose pose = sim_.ego_pose();
   const Pose implied{pose.x, v[lane_offset] + lane_centre_y(w), v[heading_error]};
   const bool same_pose = std::abs(implied.y - pose.y) < kSamePoseTolerance &&
-                         std::abs(implied.angle - std::remainder(pose.angle, 2.0 * std::numbers::pi)) < kSamePoseTolerance;
+                         std::abs(implied.angle - wrap_angle(pose.angle)) < kSamePoseTolerance;
   const std::vector<double> recast = same_pose ? std::vector<double>{} : sim_.cast_rays(implied, sim_.tracked());
   const std::vector<double>& other = same_pose ? sim_.other_hits() : recast;
 
@@ -167,9 +167,7 @@ std::map<std::string, double> DrivingEnv::read_observation(const Eigen::VectorXd
                                        ctx.visibility_clear);
   set(visibility_range, visibility);
   set(fog_density, (visibility - ctx.visibility_clear) / ctx.visibility_per_fog);
-  double front = w.lidar_max_range;
-  for (int k = -w.front_rays; k <= w.front_rays; ++k) front = std::min(front, obs((k + w.lidar_rays) % w.lidar_rays));
-  set(lidar_clearance, front);
+  set(lidar_clearance, front_sector_min(w, [&obs](int ray) { return obs(ray); }));
   return read;
 }
 

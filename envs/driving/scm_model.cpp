@@ -96,6 +96,10 @@ double achieved_acceleration(const WorldParams& world, double accel_command, dou
   return -std::min(-command * world.max_brake_decel, grip);
 }
 
+double capped_speed(const WorldParams& world, double speed_mps) {
+  return std::min(speed_mps, world.target_speed) - std::max(0.0, speed_mps - world.target_speed);
+}
+
 namespace {
 
 /// One integration step of the straight-line longitudinal model; never reverses.
@@ -118,9 +122,7 @@ double predicted_progress(const WorldParams& world, const OutcomeModel& model, d
     const double before = distance;
     advance_longitudinal(world, accel_command, friction, model.integration_dt, speed, distance);
     const double mean_speed = (distance - before) / model.integration_dt;
-    const double capped = std::min(mean_speed, world.target_speed) -
-                          std::max(0.0, mean_speed - world.target_speed);
-    progress += capped * model.integration_dt;
+    progress += capped_speed(world, mean_speed) * model.integration_dt;
   }
   return progress;
 }

@@ -3,6 +3,7 @@
 /// latent), the mechanisms the simulator itself runs (the same functions are registered as
 /// `custom` SCM mechanisms, so the exported SCM is the one that generates the episode), the
 /// reference controller, and the export to the DESIGN.md §3 spec format.
+#include <algorithm>
 #include <array>
 #include <cstddef>
 #include <nlohmann/json.hpp>
@@ -141,6 +142,15 @@ double pedestrian_detected(double present, double occluded, double rel_x_m, doub
 double ray_circle_distance(double angle_rad, double rel_x_m, double rel_y_m, double radius_m);
 /// Angle of LiDAR ray `k` in the ego frame, rad.
 double lidar_angle(const WorldParams& world, int k);
+/// The nearest of the front-sector ranges `range(ray)` (m; the rays -front_rays..front_rays
+/// around ray 0, wrapped to 0..lidar_rays-1), capped at lidar_max_range.
+template <typename RangeOfRay>
+double front_sector_min(const WorldParams& world, RangeOfRay range) {
+  double nearest = world.lidar_max_range;
+  for (int k = -world.front_rays; k <= world.front_rays; ++k)
+    nearest = std::min(nearest, range((k + world.lidar_rays) % world.lidar_rays));
+  return nearest;
+}
 /// Front-sector clearance (m): the nearest of the other obstacles, the tracked pedestrian's
 /// hit on the front rays, and the visibility range.
 double front_clearance(const WorldParams& world, double static_clearance_m, double present,
@@ -150,6 +160,8 @@ double front_clearance(const WorldParams& world, double static_clearance_m, doub
 /// friction: drive or brake limits, mu*g, the drive cut-out at max speed, no reversing.
 double achieved_acceleration(const WorldParams& world, double accel_command, double speed_mps,
                              double friction);
+/// The speed (m/s) progress is counted at: the speed up to target_speed, less above it.
+double capped_speed(const WorldParams& world, double speed_mps);
 /// Target-capped progress (m) over the horizon holding the accel command.
 double predicted_progress(const WorldParams& world, const OutcomeModel& model, double speed_mps,
                           double accel_command, double friction);

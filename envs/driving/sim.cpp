@@ -28,9 +28,24 @@ constexpr double kNoConflictRank = 1.0e3;
 
 b2Vec2 vec(double x, double y) { return {static_cast<float>(x), static_cast<float>(y)}; }
 
-double wrap_angle(double angle) {
-  return std::remainder(angle, 2.0 * std::numbers::pi);
-}
+/// A vector in double precision (ego-frame quantities).
+struct Vec2 {
+  double x = 0.0, y = 0.0;
+};
+
+/// Rotation of world vectors into the ego frame of a pose (x forward, y left).
+class EgoFrame {
+ public:
+  explicit EgoFrame(const Pose& pose) : pose_(pose), c_(std::cos(pose.angle)), s_(std::sin(pose.angle)) {}
+  /// A world direction (dx, dy) in the ego frame.
+  Vec2 direction(double dx, double dy) const { return {c_ * dx + s_ * dy, -s_ * dx + c_ * dy}; }
+  /// A world point relative to the ego centre, in the ego frame.
+  Vec2 point(double x, double y) const { return direction(x - pose_.x, y - pose_.y); }
+
+ private:
+  Pose pose_;
+  double c_, s_;
+};
 
 /// Closest hit along a ray, skipping the ego and one excluded pedestrian; optionally only
 /// static bodies (line-of-sight tests against parked cars).
@@ -72,6 +87,8 @@ b2FixtureDef fixture_def(const b2Shape* shape, std::uintptr_t tag, float density
 }
 
 }  // namespace
+
+double wrap_angle(double angle_rad) { return std::remainder(angle_rad, 2.0 * std::numbers::pi); }
 
 DrivingSim::DrivingSim(WorldParams world) : world_(std::move(world)) {}
 
@@ -281,10 +298,9 @@ SimStep DrivingSim::step(double steer_command, double accel_command) {
   const Pose pose = ego_pose();
   const double speed = ego_speed();
   const OutcomeModel outcome;
-  const double capped = std::min(speed, world_.target_speed) - std::max(0.0, speed - world_.target_speed);
   const double dt = world_.control_dt;  // the outcome weights are per second
   const double lane_error = pose.y - lane_centre_y(world_);
-  result.reward = outcome.progress_weight * capped * dt -
+  result.reward = outcome.progress_weight * capped_speed(world_, speed) * dt -
                   dt * outcome.accel_weight * accel_command * accel_command -
                   dt * outcome.steer_weight * steer_command * steer_command -
                   dt * outcome.lane_weight * lane_error * lane_error;
@@ -319,7 +335,7 @@ void DrivingSim::update_pedestrians() {
   const Pose pose = ego_pose();
   const double speed = ego_speed();
   const double walk = crosswalk_walk();
-  const double c = std::cos(pose.angle), s = std::sin(pose.angle);
+  const EgoFrame frame(pose);
   for (Pedestrian& p : pedestrians_) {
     const b2Vec2 at = p.body->GetPosition();
     switch (p.phase) {
@@ -348,7 +364,7 @@ void DrivingSim::update_pedestrians() {
       continue;
     }
     const b2Vec2 now = p.body->GetPosition();
-    const double rel_x = c * (now.x - pose.x) + s * (now.y - pose.y);
+    const double rel_x = frame.point(now.x, now.y).x;
     p.committed = p.phase != PedestrianPhase::at_curb;
     p.intent = pedestrian_intent(model, speed, rel_x, walk, p.plan.at_crosswalk ? 1.0 : 0.0);
     p.moving = pedestrian_moves(p.committed ? 1.0 : 0.0, p.intent, p.plan.threshold) > 0.5;
@@ -361,7 +377,7 @@ void DrivingSim::select_tracked() {
   const ReferenceModel reference;
   const Pose pose = ego_pose();
   const double speed = ego_speed();
-  const double c = std::cos(pose.angle), s = std::sin(pose.angle);
+  const EgoFrame frame(pose);
   double best = std::numeric_limits<double>::infinity();
   tracked_ = -1;
   for (std::size_t i = 0; i < pedestrians_.size(); ++i) {
@@ -369,13 +385,12 @@ void DrivingSim::select_tracked() {
     if (p.phase != PedestrianPhase::at_curb && p.phase != PedestrianPhase::crossing) continue;
     const b2Vec2 at = p.body->GetPosition();
     const b2Vec2 v = p.body->GetLinearVelocity();
-    const double rel_x = c * (at.x - pose.x) + s * (at.y - pose.y);
-    const double rel_y = -s * (at.x - pose.x) + c * (at.y - pose.y);
-    if (rel_x < track_rear_x(world_) || rel_x > world_.lidar_max_range) continue;
-    const double vx = c * v.x + s * v.y, vy = -s * v.x + c * v.y;
+    const Vec2 rel = frame.point(at.x, at.y);
+    if (rel.x < track_rear_x(world_) || rel.x > world_.lidar_max_range) continue;
+    const Vec2 velocity = frame.direction(v.x, v.y);
     // Conflicting pedestrians first (nearest of them), then the nearest of the others.
-    const bool conflict = pedestrian_conflicts(world_, reference, speed, rel_x, rel_y, vx, vy);
-    const double key = (conflict ? 0.0 : kNoConflictRank) + rel_x;
+    const bool conflict = pedestrian_conflicts(world_, reference, speed, rel.x, rel.y, velocity.x, velocity.y);
+    const double key = (conflict ? 0.0 : kNoConflictRank) + rel.x;
     if (key < best) {
       best = key;
       tracked_ = static_cast<int>(i);
@@ -454,24 +469,23 @@ Values DrivingSim::scm_values() const {
   v[Var::ped_threshold] = model.absent_threshold;
   if (tracked_ >= 0) {
     const Pedestrian& p = pedestrians_[static_cast<std::size_t>(tracked_)];
-    const double c = std::cos(pose.angle), s = std::sin(pose.angle);
+    const EgoFrame frame(pose);
     const b2Vec2 at = p.body->GetPosition();
-    const double walk_x = p.plan.drift, walk_y = -p.plan.side * p.plan.walk_speed;
+    const Vec2 rel = frame.point(at.x, at.y);
+    const Vec2 walk = frame.direction(p.plan.drift, -p.plan.side * p.plan.walk_speed);
     v[Var::ped_present] = 1.0;
-    v[Var::ped_rel_x] = c * (at.x - pose.x) + s * (at.y - pose.y);
-    v[Var::ped_rel_y] = -s * (at.x - pose.x) + c * (at.y - pose.y);
+    v[Var::ped_rel_x] = rel.x;
+    v[Var::ped_rel_y] = rel.y;
     v[Var::ped_at_crosswalk] = p.plan.at_crosswalk ? 1.0 : 0.0;
     v[Var::ped_committed] = p.committed ? 1.0 : 0.0;
     v[Var::ped_threshold] = p.plan.threshold;
-    v[Var::ped_walk_vx] = c * walk_x + s * walk_y;
-    v[Var::ped_walk_vy] = -s * walk_x + c * walk_y;
+    v[Var::ped_walk_vx] = walk.x;
+    v[Var::ped_walk_vy] = walk.y;
     v[Var::ped_occluded] = tracked_occluded_ ? 1.0 : 0.0;
   }
   v[Var::detection_draw] = noise_.detection;
-  double clearance = world_.lidar_max_range;
-  for (int k = -world_.front_rays; k <= world_.front_rays; ++k)
-    clearance = std::min(clearance, other_hits_[static_cast<std::size_t>((k + world_.lidar_rays) % world_.lidar_rays)]);
-  v[Var::static_clearance] = clearance;
+  v[Var::static_clearance] =
+      front_sector_min(world_, [this](int ray) { return other_hits_[static_cast<std::size_t>(ray)]; });
   derive_values(world_, v, false);
   return v;
 }

@@ -60,6 +60,9 @@ struct Pose {
   double x = 0.0, y = 0.0, angle = 0.0;
 };
 
+/// An angle (rad) wrapped to [-pi, pi] (the heading error of a heading).
+double wrap_angle(double angle_rad);
+
 struct SimStep {
   double reward = 0.0;
   bool collided = false;
