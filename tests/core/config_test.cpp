@@ -6,6 +6,7 @@
 #include <set>
 #include <stdexcept>
 
+#include "input_error.hpp"
 #include "test_schema.hpp"
 
 namespace cpo {
@@ -15,17 +16,7 @@ using test::test_schema;
 
 const std::filesystem::path bad_configs = std::filesystem::path(CPO_TEST_DATA_DIR) / "core" / "bad_configs";
 
-// Runs `action`, which must throw InputError, and returns it.
-template <class Action>
-InputError input_error_of(Action&& action) {
-  try {
-    action();
-  } catch (const InputError& error) {
-    return error;
-  }
-  ADD_FAILURE() << "no InputError thrown";
-  return InputError("", "", "");
-}
+using test::input_error_of;
 
 json minimal_user_config() { return json{{"env", {{"name", "cartpole"}}}}; }
 
