@@ -20,8 +20,11 @@
 # Env: CPO_BUILD_DIR (default build), SHIFT_SEEDS (e.g. "1 2 3"), SHIFT_STEPS, SHIFT_EPISODES,
 #      SHIFT_JOBS (runs trained/evaluated at once, default 2; each uses one thread),
 #      SHIFT_METHODS (default "ppo cpo ppo_screen cpo_screen": method M trains configs/driving_M.json,
-#      M=FILE trains FILE (ablations), M_screen evaluates M's runs behind the screen; ppo, the
-#      baseline, first).
+#      M=FILE trains FILE (ablations), M_screen evaluates M's runs behind the screen, M_shap and
+#      M_lime explain M's runs post hoc with KernelSHAP / LIME (cpo-eval --explainer; the PPO+SHAP
+#      and PPO+LIME baselines: the same policy, so only CFS and latency are theirs); ppo, the
+#      baseline, first), SHIFT_POSTHOC_EPISODES (episodes of an M_shap / M_lime evaluation, every
+#      decision explained post hoc: default 10, --quick 1; KernelSHAP takes ~0.1 s per decision).
 # Writes DIR/table.md, DIR/table.csv, DIR/table.json, DIR/goals.md, DIR/fog_attribution.md and
 # DIR/timing.tsv.
 # Rerunning with the same DIR resumes: finished trainings and evaluations are kept, a killed
@@ -48,9 +51,11 @@ while [[ $# -gt 0 ]]; do
 done
 if [[ $quick -eq 1 ]]; then
   seeds=(${SHIFT_SEEDS:-1 2 3}); steps="${SHIFT_STEPS:-16384}"; episodes="${SHIFT_EPISODES:-10}"
+  posthoc_episodes="${SHIFT_POSTHOC_EPISODES:-1}"
   out="${out:-$root/runs/driving_shift-quick}"
 else
   seeds=(${SHIFT_SEEDS:-1 2 3 4 5}); steps="${SHIFT_STEPS:-1000000}"; episodes="${SHIFT_EPISODES:-100}"
+  posthoc_episodes="${SHIFT_POSTHOC_EPISODES:-10}"
   out="${out:-$root/runs/driving_shift}"
 fi
 jobs_max="${SHIFT_JOBS:-2}"
@@ -65,8 +70,21 @@ for entry in ${SHIFT_METHODS:-ppo cpo ppo_screen cpo_screen}; do
   [[ "$entry" == *=* ]] && config_of["$name"]="${entry#*=}"
 done
 [[ "${methods[0]}" == ppo ]] || { echo "driving_shift: SHIFT_METHODS must start with ppo (the baseline)" >&2; exit 2; }
-# base METHOD: the method whose training METHOD uses (M for M_screen).
-base() { echo "${1%_screen}"; }
+# base METHOD: the method whose training METHOD uses (M for M_screen, M_shap, M_lime).
+base() {
+  local name="$1"
+  for suffix in _screen _shap _lime; do name="${name%"$suffix"}"; done
+  echo "$name"
+}
+# variant METHOD: screen, shap, lime, or "" (how METHOD evaluates its base's runs).
+variant() {
+  case "$1" in
+    *_screen) echo screen ;;
+    *_shap) echo shap ;;
+    *_lime) echo lime ;;
+    *) echo "" ;;
+  esac
+}
 trained=()
 for method in "${methods[@]}"; do
   b="$(base "$method")"
@@ -105,24 +123,28 @@ train() {
 
 # eval_file METHOD SEED CONDITION: where the evaluation of METHOD's run goes.
 eval_file() {
-  local kind=eval
-  [[ "$1" == *_screen ]] && kind=eval-screen
+  local kind=eval v
+  v="$(variant "$1")"
+  [[ -n "$v" ]] && kind="eval-$v"
   echo "$out/$(base "$1")-seed$2/$kind-$3.json"
 }
 
 # evaluate METHOD SEED: every condition of one run, sequentially (they share the run directory:
 # the traces file), behind the screen for M_screen.
 evaluate() {
-  local method="$1" seed="$2" run="$out/$(base "$1")-seed$2" condition file screen=off
-  [[ "$method" == *_screen ]] && screen=on
+  local method="$1" seed="$2" run="$out/$(base "$1")-seed$2" condition file screen=off explainer=causal n="$episodes"
+  case "$(variant "$method")" in
+    screen) screen=on ;;
+    shap | lime) explainer="$(variant "$method")"; n="$posthoc_episodes" ;;
+  esac
   for condition in "${conditions[@]}"; do
     file="$(eval_file "$method" "$seed" "$condition")"
     [[ -s "$file" ]] && continue
     (
       flock 9
       rm -f "$run/traces.jsonl"
-      "$bin/cpo-eval" --run "$run" --condition "$condition" --episodes "$episodes" --explain --screen "$screen" --json \
-        --log-level warn --out "$file.tmp" >/dev/null || exit 1
+      "$bin/cpo-eval" --run "$run" --condition "$condition" --episodes "$n" --explain --screen "$screen" \
+        --explainer "$explainer" --json --log-level warn --out "$file.tmp" >/dev/null || exit 1
       mv "$run/traces.jsonl" "${file%.json}.traces.jsonl" && mv "$file.tmp" "$file"
     ) 9>"$run.lock" || return 1
   done

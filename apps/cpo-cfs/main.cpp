@@ -49,6 +49,12 @@ int main(int argc, char** argv) {
                  "as estimated from the observation) or random")
       ->check(CLI::IsMember(cpo::eval::env_policy_names()));
   app.add_option("--condition", condition, "env condition to evaluate in (default: the run's or the env's)");
+  std::string explainer = "causal";
+  app.add_option("--explainer", explainer,
+                 "with --run: whose attributions are scored: the causal explainer's, or KernelSHAP's / LIME's "
+                 "(post hoc, background from the run's own episodes)")
+      ->check(CLI::IsMember({"causal", "shap", "lime"}))
+      ->capture_default_str();
   app.add_option("--matrix", matrix_path, "attribution matrix of a policy (JSON, docs/cfs.md; with --truth)");
   app.add_option("--truth", truth_path, "ground-truth attribution matrix (with --matrix)");
   app.add_option("--episodes", options.episodes, "episodes to play")->check(cpo::integer_at_least(1))->capture_default_str();
@@ -75,11 +81,14 @@ int main(int argc, char** argv) {
       return;
     }
     if (common.seed) options.seed = *common.seed;
+    if (explainer != "causal" && run_path.empty())
+      throw InputError(kCommandLine, "--explainer", "--run DIR (the post-hoc explainers explain a trained policy)");
     if (run_path.empty() && policy_name.empty())
       throw InputError(kCommandLine, "--policy", "reference, reference_observed or random with --env");
     const cpo::eval::CfsMeasurement measured =
         !run_path.empty()
-            ? cpo::eval::measure_run_cfs(cpo::open_run_dir(run_path), condition, options)
+            ? cpo::eval::measure_run_cfs(cpo::open_run_dir(run_path), condition, options,
+                                         cpo::explain::parse_explainer_kind(explainer, kCommandLine, "--explainer"))
             : cpo::eval::measure_env_policy_cfs(env_name, condition, cpo::eval::parse_env_policy(policy_name), options);
     if (common.json) {
       cpo::print_json(measured.document);

@@ -66,6 +66,13 @@ int main(int argc, char** argv) {
   app.add_flag("--stochastic", stochastic, "sample actions from the policy")->excludes(deterministic_flag);
   bool explain = false;
   app.add_flag("--explain", explain, "explain every decision causally into RUN/traces.jsonl (latency includes it)");
+  std::string explainer = "causal";
+  app.add_option("--explainer", explainer,
+                 "with --run: who explains the decisions (--explain) and gives the attribution CFS scores: the causal "
+                 "explainer, or KernelSHAP / LIME post hoc (the PPO+SHAP / PPO+LIME baselines, docs/cfs.md)")
+      ->check(CLI::IsMember({"causal", "shap", "lime"}))
+      ->capture_default_str()
+      ->needs(run_option);
   std::string screen;
   app.add_option("--screen", screen,
                  "with --run: act behind the decision-time causal screen (on) or without it (off); default: the "
@@ -90,6 +97,7 @@ int main(int argc, char** argv) {
       if (stochastic) options.deterministic = false;
       if (explain) options.traces = run.traces_jsonl();
       if (!screen.empty()) options.screen = screen == "on";
+      options.explainer = cpo::explain::parse_explainer_kind(explainer, "<command line>", "--explainer");
       report = cpo::eval::evaluate_run(run, options).document;
       cpo::write_json_atomic(run.eval_json(), report);
     } else {

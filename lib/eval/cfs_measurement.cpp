@@ -2,6 +2,7 @@
 
 #include <memory>
 
+#include "eval/run_evaluation.hpp"
 #include "rl/experiment_config.hpp"
 #include "rl/ppo.hpp"
 
@@ -10,17 +11,19 @@ namespace {
 
 /// Plays `options.episodes` with `agent` on `env`, explaining `view`, and fills the document.
 CfsMeasurement measure(rl::Env& env, const explain::ExplainPolicy& view, Agent& agent,
-                       const explain::CfsRunOptions& options, std::string policy) {
+                       const explain::CfsRunOptions& options, std::string policy,
+                       const explain::PostHocExplainer* post_hoc = nullptr) {
   CfsMeasurement result;
   result.policy = std::move(policy);
-  result.label = "causal:" + result.policy;
-  result.report = explain::measure_cfs(env, view, agent, options, result.label);
+  result.label = (post_hoc != nullptr ? explain::to_string(post_hoc->kind()) : std::string("causal")) + ":" + result.policy;
+  result.report = explain::measure_cfs(env, view, agent, options, result.label, post_hoc);
   result.env = env.spec().name;
   result.condition = env.condition();
   result.document = explain::cfs_to_json(result.report.cfs);
   result.document["env"] = result.env;
   result.document["condition"] = result.condition;
   result.document["policy"] = result.policy;
+  result.document["explainer"] = post_hoc != nullptr ? explain::to_string(post_hoc->kind()) : std::string("causal");
   result.document["episodes"] = options.episodes;
   result.document["states"] = result.report.states;
   result.document["mean_return"] = result.report.mean_return;
@@ -40,11 +43,17 @@ CfsMeasurement measure_env_policy_cfs(const std::string& env_name, const std::st
   return measure(*env, *acting.view, *acting.agent, options, to_string(policy));
 }
 
-CfsMeasurement measure_run_cfs(const RunDir& run, const std::string& condition, const explain::CfsRunOptions& options) {
+CfsMeasurement measure_run_cfs(const RunDir& run, const std::string& condition, const explain::CfsRunOptions& options,
+                               explain::ExplainerKind explainer) {
   rl::TrainedPolicy trained = rl::load_trained_policy(run);
   const std::unique_ptr<rl::Env> env = rl::make_experiment_env(trained.config, condition);
   PolicyAgent agent(trained, /*deterministic=*/true, options.seed);
-  return measure(*env, agent.explain_policy(env->spec()), agent, options, run.root.string());
+  if (explainer == explain::ExplainerKind::causal) {
+    return measure(*env, agent.explain_policy(env->spec()), agent, options, run.root.string());
+  }
+  const explain::CausalExplainer rows(explain::ground_truth_scm(*env), env->spec());
+  const explain::PostHocExplainer post_hoc = run_post_hoc_explainer(trained, explainer, rows.observed_variables(), options.seed);
+  return measure(*env, agent.explain_policy(env->spec()), agent, options, run.root.string(), &post_hoc);
 }
 
 }  // namespace cpo::eval

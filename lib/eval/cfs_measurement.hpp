@@ -31,6 +31,9 @@ CfsMeasurement measure_env_policy_cfs(const std::string& env, const std::string&
 
 /// CFS of the policy trained in `run` acting deterministically (its mode) on the run's env in
 /// `condition` ("": the run's /env/condition), over `options` (its seed also the agent's).
-CfsMeasurement measure_run_cfs(const RunDir& run, const std::string& condition, const explain::CfsRunOptions& options);
+/// With a post-hoc `explainer` (shap, lime) the policy's attributions are that explainer's, its
+/// background from the run's own episodes (run_post_hoc_explainer).
+CfsMeasurement measure_run_cfs(const RunDir& run, const std::string& condition, const explain::CfsRunOptions& options,
+                               explain::ExplainerKind explainer = explain::ExplainerKind::causal);
 
 }  // namespace cpo::eval

@@ -1,6 +1,7 @@
 #include "eval/run_evaluation.hpp"
 
 #include <algorithm>
+#include <functional>
 #include <memory>
 
 #include "core/error.hpp"
@@ -11,24 +12,26 @@
 namespace cpo::eval {
 namespace {
 
-/// Wraps an agent: every decision is explained causally (docs/cfs.md) and written to the traces
-/// file inside act(), so the latency the episode runner measures includes the explanation. The
-/// explanation comes first: `policy` views the inner agent's decision before it acts (a
-/// recurrent agent's state is then still h_{t-1}).
+/// One decision's explanation record, made before the agent acts on `obs`.
+using ExplainDecision = std::function<json(const Eigen::VectorXd& obs, const rl::Env& env, Rng& rng)>;
+
+/// Wraps an agent: every decision is explained (causally, or post hoc; docs/cfs.md) and written
+/// to the traces file inside act(), so the latency the episode runner measures includes the
+/// explanation. The explanation comes first: it views the inner agent's decision before it acts
+/// (a recurrent agent's state is then still h_{t-1}).
 class ExplainingAgent final : public Agent {
  public:
   /// `screened` is the inner agent when it is a ScreenedAgent (its decisions go into the trace).
-  ExplainingAgent(Agent& inner, explain::CausalExplainer& explainer, explain::ExplainPolicy policy,
-                  const std::filesystem::path& traces, std::uint64_t seed, const ScreenedAgent* screened)
-      : inner_(inner), explainer_(explainer), policy_(std::move(policy)), traces_(traces), rng_(seed),
-        screened_(screened) {}
+  ExplainingAgent(Agent& inner, ExplainDecision explain, const std::filesystem::path& traces, std::uint64_t seed,
+                  const ScreenedAgent* screened)
+      : inner_(inner), explain_(std::move(explain)), traces_(traces), rng_(seed), screened_(screened) {}
   void begin_episode() override {
     inner_.begin_episode();
     ++episode_;
     step_ = 0;
   }
   Eigen::VectorXd act(const Eigen::VectorXd& obs, const rl::Env& env) override {
-    json record = explain::explanation_to_json(explainer_.explain(env, env.scm_values(), policy_, rng_));
+    json record = explain_(obs, env, rng_);
     record["episode"] = episode_ - 1;
     record["step"] = step_++;
     Eigen::VectorXd action = inner_.act(obs, env);
@@ -40,8 +43,7 @@ class ExplainingAgent final : public Agent {
 
  private:
   Agent& inner_;
-  explain::CausalExplainer& explainer_;
-  explain::ExplainPolicy policy_;
+  ExplainDecision explain_;
   JsonLinesWriter traces_;
   Rng rng_;
   const ScreenedAgent* screened_;
@@ -50,6 +52,17 @@ class ExplainingAgent final : public Agent {
 };
 
 }  // namespace
+
+explain::PostHocExplainer run_post_hoc_explainer(rl::TrainedPolicy& trained, explain::ExplainerKind kind,
+                                                 const std::vector<std::string>& observed_variables,
+                                                 std::uint64_t seed) {
+  const std::unique_ptr<rl::Env> env = rl::make_experiment_env(trained.config);  // the training condition
+  PolicyAgent agent(trained, /*deterministic=*/true, seed);
+  const Eigen::MatrixXd background = explain::rollout_observations(*env, agent, kBackgroundEpisodes, seed);
+  explain::PostHocOptions options;
+  options.seed = seed;
+  return explain::PostHocExplainer(kind, env->spec(), observed_variables, background, options);
+}
 
 RunEvaluation evaluate_run(const RunDir& run, const RunEvaluationOptions& options) {
   rl::TrainedPolicy trained = rl::load_trained_policy(run);
@@ -61,6 +74,11 @@ RunEvaluation evaluate_run(const RunDir& run, const RunEvaluationOptions& option
                              trained.config.ppo.gamma};
   const bool explainable = env->ground_truth_scm().has_value();
   if (options.traces && !explainable) throw InputError("--explain", "", "a run on an env with a ground-truth SCM");
+  const bool post_hoc_kind = options.explainer != explain::ExplainerKind::causal;
+  if (post_hoc_kind && !explainable) {
+    throw InputError("--explainer", explain::to_string(options.explainer),
+                     "a run on an env with a ground-truth SCM (CFS scores attributions against it)");
+  }
 
   // The screen, when on, stands between the policy and the env in every episode below.
   const bool screened = options.screen.value_or(explain::screen_enabled_in_config(trained.config.resolved));
@@ -87,9 +105,20 @@ RunEvaluation evaluate_run(const RunDir& run, const RunEvaluationOptions& option
     view = agent.explain_policy(env->spec());
     if (screened) view = explain::screened_policy(*view, *screen, *env);
   }
+  std::optional<explain::PostHocExplainer> post_hoc;
+  if (post_hoc_kind) post_hoc.emplace(run_post_hoc_explainer(trained, options.explainer, explainer->observed_variables(), seed));
   if (options.traces) {
-    ExplainingAgent explaining(acting, *explainer, *view, *options.traces, seed,
-                               screened ? &*screened_agent : nullptr);
+    ExplainDecision explain_decision = [&](const Eigen::VectorXd& obs, const rl::Env& at, Rng& rng) {
+      if (!post_hoc) {
+        json record = explain::explanation_to_json(explainer->explain(at, at.scm_values(), *view, rng));
+        record["explainer"] = "causal";
+        return record;
+      }
+      json record;
+      post_hoc->attribution(*view, obs, rng, &record);
+      return record;
+    };
+    ExplainingAgent explaining(acting, explain_decision, *options.traces, seed, screened ? &*screened_agent : nullptr);
     result.report = evaluate(*env, explaining, episodes);
   } else {
     result.report = evaluate(*env, acting, episodes);
@@ -108,12 +137,15 @@ RunEvaluation evaluate_run(const RunDir& run, const RunEvaluationOptions& option
     explain::CfsRunOptions cfs_options;
     cfs_options.episodes = std::min(options.cfs_episodes, episodes.episodes);
     cfs_options.seed = seed;
-    const explain::CfsReport cfs = explain::measure_cfs(*env, *view, acting, cfs_options, "causal:" + run.root.string());
+    const explain::CfsReport cfs =
+        explain::measure_cfs(*env, *view, acting, cfs_options, explain::to_string(options.explainer) + ":" + run.root.string(),
+                             post_hoc ? &*post_hoc : nullptr);
     result.cfs = cfs.cfs.cfs;
     result.document["cfs"] = cfs.cfs.cfs;
     result.document["cfs_states"] = cfs.states;
     result.document["attribution"] = explain::attribution_to_json(cfs.policy);
   }
+  result.document["explainer"] = explain::to_string(options.explainer);
   result.document["run"] = run.root.string();
   result.document["global_step"] = trained.global_step;
   result.document["deterministic"] = deterministic;

@@ -24,14 +24,29 @@ struct RunEvaluationOptions {
   std::optional<std::filesystem::path> traces;  ///< explain every decision into this JSON-lines file
   int cfs_episodes = explain::kCfsEpisodes;     ///< episodes CFS is measured over (at most `episodes`)
   std::optional<bool> screen;                   ///< unset: the run's /cpo/screen/enabled
+  /// Who explains the decisions (traces) and gives the attribution CFS scores: the causal
+  /// explainer, or KernelSHAP / LIME post hoc (the PPO+SHAP and PPO+LIME baselines).
+  explain::ExplainerKind explainer = explain::ExplainerKind::causal;
 };
+
+/// Episodes of the run's own policy (deterministic) in its training condition whose observations
+/// are the post-hoc explainers' background (docs/cfs.md "Post-hoc baselines").
+inline constexpr int kBackgroundEpisodes = 5;
+
+/// A KernelSHAP or LIME explainer of `trained`'s env, its background from kBackgroundEpisodes
+/// episodes of the policy in the run's training condition (seeds from `seed`); rows
+/// `observed_variables` (CausalExplainer::observed_variables()).
+explain::PostHocExplainer run_post_hoc_explainer(rl::TrainedPolicy& trained, explain::ExplainerKind kind,
+                                                 const std::vector<std::string>& observed_variables,
+                                                 std::uint64_t seed);
 
 struct RunEvaluation {
   EvalReport report;
   std::optional<double> cfs;  ///< where the env has a ground-truth SCM
   /// report_to_json plus "cfs", "cfs_states" and "attribution" (the policy's attribution matrix,
-  /// explain::attribution_to_json; with a ground-truth SCM), "screen" (when screened), "run", "global_step",
-  /// "deterministic", "seed", and "traces" when every decision was explained: eval.json.
+  /// explain::attribution_to_json; with a ground-truth SCM), "explainer", "screen" (when
+  /// screened), "run", "global_step", "deterministic", "seed", and "traces" when every decision
+  /// was explained: eval.json.
   json document;
 };
 

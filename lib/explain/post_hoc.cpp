@@ -60,11 +60,13 @@ Eigen::MatrixXd PostHocExplainer::attribution(const ExplainPolicy& policy, const
                                               nlohmann::json* record) const {
   const ObservationFunction f = observation_function(policy);
   Eigen::MatrixXd per_player;
+  Eigen::VectorXd fx;
   nlohmann::json details = nlohmann::json::object();
   details["explainer"] = to_string(kind_);
   if (shap_) {
     const ShapValues values = shap_->explain(f, obs, rng);
     per_player = values.phi;
+    fx = values.fx;
     details["fx"] = std::vector<double>(values.fx.data(), values.fx.data() + values.fx.size());
     details["expected"] = std::vector<double>(values.expected.data(), values.expected.data() + values.expected.size());
     details["coalitions"] = values.coalitions;
@@ -73,6 +75,7 @@ Eigen::MatrixXd PostHocExplainer::attribution(const ExplainPolicy& policy, const
   } else {
     const LimeValues values = lime_->explain(f, obs, rng);
     per_player = values.coefficients;
+    fx = values.fx;
     details["intercept"] = std::vector<double>(values.intercept.data(), values.intercept.data() + values.intercept.size());
   }
   Eigen::MatrixXd result = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(observed_.size()), per_player.cols());
@@ -88,6 +91,9 @@ Eigen::MatrixXd PostHocExplainer::attribution(const ExplainPolicy& policy, const
       attributions[observed_[v]] = row;
     }
     details["attributions"] = attributions;
+    nlohmann::json action = nlohmann::json::object();
+    for (std::size_t j = 0; j < policy.outputs.size(); ++j) action[policy.outputs[j]] = fx(static_cast<Eigen::Index>(j));
+    details["action"] = action;
     *record = details;
   }
   return result;

@@ -48,7 +48,7 @@ class PostHocExplainer {
   /// The attribution of `policy`'s outputs at observation `obs`: observed variables × outputs,
   /// each entry the |φ| (|coefficient|) of the player(s) measuring that variable, 0 for a
   /// variable no feature measures. `record` (may be null) receives the trace's details:
-  /// {"explainer", "attributions": {variable: {output: value}}, and for SHAP "fx", "expected",
+  /// {"explainer", "action": {output: f(x)}, "attributions": {variable: {output: value}}, and for SHAP "fx", "expected",
   /// "coalitions", "sampled", "exact"; for LIME "intercept", "samples"}.
   Eigen::MatrixXd attribution(const ExplainPolicy& policy, const Eigen::VectorXd& obs, Rng& rng,
                               nlohmann::json* record = nullptr) const;
