@@ -90,3 +90,33 @@ TEST(CfsCpoTrain, LambdaZeroIsThePpoRun) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(CfsCpoTrain, PostHocExplainersScoreTheSameRunAgainstTheSameTruth) {
+  const fs::path dir = scratch("posthoc");
+  ASSERT_EQ(run("cpo-train --config " + std::string(CPO_SOURCE_DIR) + "/configs/driving_ppo.json" + kShort +
+                " --out " + dir.string()).exit_code, 0);
+  // A few states (one episode, every 40th state) keep KernelSHAP's ~0.1 s per state affordable.
+  const std::string measure = "cpo-cfs --run " + dir.string() + " --episodes 1 --stride 40 --json --explainer ";
+  const Result causal = run(measure + "causal");
+  const Result shap = run(measure + "shap");
+  const Result lime = run(measure + "lime");
+  ASSERT_EQ(causal.exit_code, 0) << causal.err;
+  ASSERT_EQ(shap.exit_code, 0) << shap.err;
+  ASSERT_EQ(lime.exit_code, 0) << lime.err;
+  const json c = json::parse(causal.out), s = json::parse(shap.out), l = json::parse(lime.out);
+  EXPECT_EQ(s.at("explainer"), "shap");
+  EXPECT_EQ(l.at("explainer"), "lime");
+  EXPECT_EQ(s.at("states"), c.at("states"));
+  EXPECT_EQ(s.at("truth_matrix").at("values"), c.at("truth_matrix").at("values"));  // one E_SCM
+  EXPECT_EQ(s.at("policy_matrix").at("source").get<std::string>().rfind("shap:", 0), 0u);
+  EXPECT_NE(s.at("policy_matrix").at("values"), c.at("policy_matrix").at("values"));
+  EXPECT_LE(s.at("cfs").get<double>(), 1.0);
+  // Bad explainer names and post-hoc explainers without a trained run exit 2.
+  EXPECT_EQ(run(measure + "nope").exit_code, 2);
+  EXPECT_EQ(run("cpo-cfs --env driving --policy reference --explainer shap").exit_code, 2);
+  EXPECT_EQ(run("cpo-eval --run " + dir.string() + " --explainer shapley").exit_code, 2);
+}
+
+}  // namespace
