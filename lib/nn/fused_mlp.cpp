@@ -77,6 +77,28 @@ void FusedMLP<Scalar>::backward(const Eigen::Ref<const MatrixS>& d_output, MLP& 
   }
 }
 
+template <typename Scalar>
+const typename FusedMLP<Scalar>::MatrixS& FusedMLP<Scalar>::input_gradient(const Eigen::Ref<const MatrixS>& d_output) {
+  const MatrixS& last = activations_.back();
+  if (d_output.rows() != last.rows() || d_output.cols() != last.cols())
+    throw std::invalid_argument("cpo::nn::FusedMLP::input_gradient: d_output must have the output's shape");
+  delta_ = d_output;
+  for (std::size_t k = weights_.size(); k-- > 0;) {
+    if (k == 0) {
+      input_gradient_.noalias() = delta_ * weights_[0];
+      break;
+    }
+    next_delta_.noalias() = delta_ * weights_[k];
+    const MatrixS& in = activations_[k - 1];
+    if (activation_ == Activation::tanh)
+      next_delta_.array() *= Scalar(1) - in.array().square();
+    else
+      next_delta_ = (in.array() > Scalar(0)).select(next_delta_, Scalar(0));
+    delta_.swap(next_delta_);
+  }
+  return input_gradient_;
+}
+
 template class FusedMLP<float>;
 template class FusedMLP<double>;
 

@@ -27,6 +27,10 @@ class FusedMLP {
   /// Back-propagates d loss / d output (N x output) of the last forward() and adds the
   /// gradients into `mlp`'s weight and bias grads (double). The input's gradient is not formed.
   void backward(const Eigen::Ref<const MatrixS>& d_output, MLP& mlp);
+  /// Back-propagates d loss / d output (N x output) of the last forward() to its input and
+  /// returns d loss / d input (N x input), forming no parameter gradient (e.g. TD3's actor loss
+  /// through a critic that it does not train). Valid until the next call.
+  const MatrixS& input_gradient(const Eigen::Ref<const MatrixS>& d_output);
 
  private:
   Activation activation_ = Activation::tanh;
@@ -35,6 +39,7 @@ class FusedMLP {
   std::vector<MatrixS> activations_;  // N x out per layer (post-activation; the last is linear)
   MatrixS input_;                     // N x input, copied by forward()
   MatrixS delta_, next_delta_;        // N x width, back-propagated through the layers
+  MatrixS input_gradient_;            // N x input (input_gradient())
   MatrixS weight_grad_;               // out x in scratch
 };
 

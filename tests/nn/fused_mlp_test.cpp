@@ -99,6 +99,29 @@ TEST_P(FusedMLPTest, AddsIntoExistingGradientsAndIsDeterministic) {
   for (std::size_t k = 0; k < params.size(); ++k) EXPECT_TRUE(params[k]->grad.isApprox(2.0 * once[k], 1e-12)) << k;
 }
 
+TEST_P(FusedMLPTest, InputGradientMatchesTheTapeAndFormsNoParameterGradient) {
+  MLP mlp = make_mlp(GetParam(), 11);
+  Rng rng(12);
+  Parameter x{"x", random_matrix(29, 7, rng), Matrix::Zero(29, 7)};
+  const Matrix c = random_matrix(29, 3, rng, 0.5, 1.5);
+  // The tape's d(Σ c ⊙ mlp(x))/dx (x a parameter of the tape), checked by central differences;
+  // gradient_error leaves it in x.grad.
+  EXPECT_LT(testing::gradient_error({&x}, [&](Tape& t) { return sum(mul(mlp.forward(t, t.parameter(x)), t.constant(c))); }),
+            testing::kGradTolerance);
+  std::vector<Parameter*> params = mlp.parameters();
+  zero_grad(params);
+  FusedMLP<double> fused;
+  fused.load(mlp);
+  fused.forward(x.value);
+  EXPECT_TRUE(fused.input_gradient(c).isApprox(x.grad, 1e-12));
+  for (Parameter* p : params) EXPECT_TRUE(p->grad.isZero(0.0)) << p->name;
+  FusedMLP<float> single;
+  single.load(mlp);
+  single.forward(x.value.cast<float>());
+  EXPECT_LT((single.input_gradient(c.cast<float>()).cast<double>() - x.grad).norm(), 1e-5 * x.grad.norm());
+  EXPECT_THROW(single.input_gradient(Eigen::MatrixXf::Zero(3, 3)), std::invalid_argument);
+}
+
 INSTANTIATE_TEST_SUITE_P(Activations, FusedMLPTest, ::testing::Values(Activation::tanh, Activation::relu));
 
 TEST(FusedMLP, RejectsAnUnloadedNetworkAndWrongShapes) {
