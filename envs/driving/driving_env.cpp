@@ -40,6 +40,13 @@ rl::EnvSpec make_spec(const WorldParams& w) {
   spec.action_kind = rl::ActionKind::continuous;
   spec.action = {{"steer", -1.0, 1.0, var_name(steer)}, {"accel", -1.0, 1.0, var_name(accel)}};
   spec.max_episode_steps = w.max_episode_steps;
+  // The reward's terms (DrivingSim::step) and the SCM nodes that measure them (the parents of
+  // the reward node horizon_reward, docs/dac.md); order = RewardTermIndex.
+  spec.reward_terms = {{"progress", {var_name(horizon_progress)}},
+                       {"accel_effort", {var_name(accel_effort)}},
+                       {"steer_effort", {var_name(steer_effort)}},
+                       {"lane_error", {var_name(lane_error_sq)}},
+                       {"collision", {var_name(collision_risk)}}};
   for (const ConditionParams& c : conditions()) spec.conditions.push_back(c.name);
   return spec;
 }
@@ -72,6 +79,8 @@ rl::Step DrivingEnv::step(const Eigen::VectorXd& action) {
   rl::Step result;
   result.obs = render(values_);
   result.reward = outcome.reward;
+  result.reward_terms.resize(kRewardTermCount);
+  for (int k = 0; k < kRewardTermCount; ++k) result.reward_terms(k) = outcome.reward_terms[static_cast<std::size_t>(k)];
   result.cost = outcome.collided ? 1.0 : 0.0;
   result.terminated = outcome.collided || outcome.reached_goal;
   result.truncated = !result.terminated && sim_.steps() >= spec_.max_episode_steps;

@@ -300,12 +300,18 @@ SimStep DrivingSim::step(double steer_command, double accel_command) {
   const OutcomeModel outcome;
   const double dt = world_.control_dt;  // the outcome weights are per second
   const double lane_error = pose.y - lane_centre_y(world_);
-  result.reward = outcome.progress_weight * capped_speed(world_, speed) * dt -
-                  dt * outcome.accel_weight * accel_command * accel_command -
-                  dt * outcome.steer_weight * steer_command * steer_command -
-                  dt * outcome.lane_weight * lane_error * lane_error;
+  // The terms summed left to right give the reward bit for bit (x - y is x + (-y) in IEEE).
+  std::array<double, kRewardTermCount>& terms = result.reward_terms;
+  terms[term_progress] = outcome.progress_weight * capped_speed(world_, speed) * dt;
+  terms[term_accel_effort] = -(dt * outcome.accel_weight * accel_command * accel_command);
+  terms[term_steer_effort] = -(dt * outcome.steer_weight * steer_command * steer_command);
+  terms[term_lane_error] = -(dt * outcome.lane_weight * lane_error * lane_error);
+  result.reward = terms[term_progress] + terms[term_accel_effort] + terms[term_steer_effort] + terms[term_lane_error];
   result.collided = ego_collides();
-  if (result.collided) result.reward -= world_.collision_penalty;
+  if (result.collided) {
+    terms[term_collision] = -world_.collision_penalty;
+    result.reward += terms[term_collision];
+  }
   result.reached_goal = !result.collided && pose.x >= world_.goal_x;
   update_pedestrians();
   sense();

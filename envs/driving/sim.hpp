@@ -6,6 +6,7 @@
 /// state is exactly the bodies' poses and velocities and a copy rebuilt from them is exact.
 #include <box2d/box2d.h>
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -63,8 +64,13 @@ struct Pose {
 /// An angle (rad) wrapped to [-pi, pi] (the heading error of a heading).
 double wrap_angle(double angle_rad);
 
+/// The reward's terms, in the order of SimStep::reward_terms and of the env's reward_terms.
+enum RewardTermIndex : int { term_progress, term_accel_effort, term_steer_effort, term_lane_error, term_collision,
+                             kRewardTermCount };
+
 struct SimStep {
-  double reward = 0.0;
+  double reward = 0.0;  ///< the sum of reward_terms, left to right
+  std::array<double, kRewardTermCount> reward_terms{};
   bool collided = false;
   bool reached_goal = false;
 };

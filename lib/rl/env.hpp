@@ -25,6 +25,16 @@ struct Feature {
 
 enum class ActionKind { discrete, continuous };
 
+/// One named term of the reward (DESIGN.md §3: progress, effort, collision charge, ...): the
+/// reward of a step is the sum of its terms' values, in declaration order. `scm_variables` are
+/// the variables of the env's ground-truth SCM that the term measures (its nodes in the graph);
+/// empty: the SCM's reward variable(s). Value-level causal methods (DAC) factor their critics by
+/// these terms and derive each critic's inputs from the nodes' ancestors.
+struct RewardTerm {
+  std::string name;
+  std::vector<std::string> scm_variables;
+};
+
 /// Declared once per env; used for validation, buffers, checkpoint headers and docs.
 struct EnvSpec {
   std::string name;
@@ -36,7 +46,14 @@ struct EnvSpec {
   int action_count = 0;              ///< number of discrete actions (discrete only)
   int max_episode_steps = 0;         ///< truncation limit
   std::vector<std::string> conditions;  ///< named parameter sets; the first is the default
+  /// The reward as named terms whose per-step values (Step::reward_terms) sum to the reward;
+  /// empty: one term "reward" (see reward_term_list()).
+  std::vector<RewardTerm> reward_terms;
   std::string default_condition() const { return conditions.empty() ? "" : conditions.front(); }
+  /// reward_terms, or the one term {"reward"} of an env that declares none.
+  std::vector<RewardTerm> reward_term_list() const {
+    return reward_terms.empty() ? std::vector<RewardTerm>{{"reward", {}}} : reward_terms;
+  }
   int observation_size() const { return static_cast<int>(observation.size()); }
   /// Size of the action vector passed to step(): dims (continuous) or 1 (discrete index).
   int action_size() const {
@@ -52,6 +69,9 @@ struct Step {
   bool terminated = false;  ///< a terminal state of the MDP (no bootstrap)
   bool truncated = false;   ///< time limit or other cut (bootstrap from obs)
   bool success = false;     ///< task success, meaningful when the episode ends
+  /// One value per EnvSpec::reward_terms entry, summing (left to right) to `reward`; empty for
+  /// an env that declares no terms (its one term is the reward).
+  Eigen::VectorXd reward_terms;
 };
 
 class Env {

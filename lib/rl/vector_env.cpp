@@ -1,5 +1,6 @@
 #include "rl/vector_env.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <stdexcept>
 #include <string>
@@ -52,6 +53,7 @@ void VectorEnv::prepare_step(const Eigen::MatrixXd& actions, VectorStep& out) co
     out.final_obs.setZero(n, obs_.cols());
     out.rewards.resize(n);
     out.costs.resize(n);
+    out.reward_terms.resize(n, static_cast<Eigen::Index>(std::max<std::size_t>(spec().reward_terms.size(), 1)));
   }
   out.scm_values.resize(n, scm_size_);
   out.terminated.assign(static_cast<std::size_t>(n), false);
@@ -70,6 +72,14 @@ bool VectorEnv::step_env(std::size_t index, const Eigen::MatrixXd& actions, Vect
   episode_costs_[index] += result.cost;
   ++episode_lengths_[index];
   out.rewards(row) = result.reward;
+  if (result.reward_terms.size() == 0 && out.reward_terms.cols() == 1) {
+    out.reward_terms(row, 0) = result.reward;
+  } else if (result.reward_terms.size() == out.reward_terms.cols()) {
+    out.reward_terms.row(row) = result.reward_terms.transpose();
+  } else {
+    throw std::logic_error("env '" + spec().name + "' reported " + std::to_string(result.reward_terms.size()) +
+                           " reward terms, its spec declares " + std::to_string(out.reward_terms.cols()));
+  }
   out.costs(row) = result.cost;
   out.terminated[index] = result.terminated;
   out.truncated[index] = result.truncated;

@@ -22,6 +22,7 @@ struct VectorStep {
   Eigen::MatrixXd final_obs;   ///< N x obs: the last observation of an episode that just ended (else unchanged)
   Eigen::VectorXd rewards;     ///< N
   Eigen::VectorXd costs;       ///< N
+  Eigen::MatrixXd reward_terms;  ///< N x K: each env's reward as its spec's K reward terms (K = 1: the reward)
   std::vector<bool> terminated, truncated, success;  ///< N each
   Eigen::MatrixXd scm_values;  ///< N x S: each env's scm_values() before the step (S = 0 without SCM)
 };
