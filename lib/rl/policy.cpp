@@ -11,8 +11,34 @@ constexpr double kPolicyHeadGain = 0.01;
 constexpr double kValueHeadGain = 1.0;
 }  // namespace
 
+namespace {
+void require_deterministic_actor_spec(const PolicyDef& def, const EnvSpec& spec) {
+  if (def.kind != PolicyKind::mlp) throw std::invalid_argument("a deterministic actor is an MLP (not a GRU)");
+  if (spec.action_kind != ActionKind::continuous)
+    throw std::invalid_argument("a deterministic actor needs continuous actions (env '" + spec.name + "')");
+  for (const Feature& dimension : spec.action) {
+    if (!std::isfinite(dimension.low) || !std::isfinite(dimension.high) || !(dimension.low < dimension.high))
+      throw std::invalid_argument("a deterministic actor needs finite action bounds (env '" + spec.name +
+                                  "', action '" + dimension.name + "')");
+  }
+}
+}  // namespace
+
 ActorCritic::ActorCritic(const PolicyDef& def, const EnvSpec& spec, Rng& rng)
     : def_(def), action_kind_(spec.action_kind) {
+  if (deterministic()) {
+    require_deterministic_actor_spec(def, spec);
+    const auto dims = static_cast<Eigen::Index>(spec.action.size());
+    action_centre_.resize(dims);
+    action_half_range_.resize(dims);
+    for (Eigen::Index j = 0; j < dims; ++j) {
+      const Feature& dimension = spec.action[static_cast<std::size_t>(j)];
+      action_centre_(j) = 0.5 * (dimension.high + dimension.low);
+      action_half_range_(j) = 0.5 * (dimension.high - dimension.low);
+    }
+    actor_ = nn::MLP("actor", {spec.observation_size(), def.hidden, dims, def.activation, kHiddenGain, kPolicyHeadGain}, rng);
+    return;
+  }
   Eigen::Index features = spec.observation_size();
   if (recurrent()) {
     trunk_.emplace("trunk", nn::GRUDef{features, def.gru_units, def.gru_layers}, rng);
@@ -49,8 +75,25 @@ void ActorCritic::distribution_outputs(const Eigen::MatrixXd& head, Rng* rng, Po
   }
 }
 
+Eigen::MatrixXd ActorCritic::squash(const Eigen::MatrixXd& head) const {
+  return ((head.array().tanh().rowwise() * action_half_range_.array()).rowwise() + action_centre_.array()).matrix();
+}
+
 void ActorCritic::act(const Eigen::MatrixXd& obs, std::vector<Eigen::MatrixXd>& hidden,
                       const Eigen::MatrixXd& episode_starts, Rng* rng, PolicyOutput& out) {
+  if (deterministic()) {
+    out.actions = squash(actor_.infer(obs, actor_workspace_));
+    if (rng != nullptr) {
+      for (Eigen::Index i = 0; i < out.actions.rows(); ++i) {
+        for (Eigen::Index j = 0; j < out.actions.cols(); ++j) {
+          out.actions(i, j) += def_.exploration_noise * action_half_range_(j) * rng->normal();
+        }
+      }
+    }
+    out.log_probs.setZero(obs.rows(), 1);
+    out.values.setZero(obs.rows(), 1);
+    return;
+  }
   if (recurrent()) {
     const Eigen::MatrixXd& features = trunk_->step(obs, hidden, trunk_workspace_, episode_starts);
     distribution_outputs(actor_.infer(features, actor_workspace_), rng, out);
@@ -63,11 +106,13 @@ void ActorCritic::act(const Eigen::MatrixXd& obs, std::vector<Eigen::MatrixXd>& 
 
 Eigen::MatrixXd ActorCritic::action_head(const Eigen::MatrixXd& obs, std::vector<Eigen::MatrixXd>& hidden,
                                          const Eigen::MatrixXd& episode_starts) {
+  if (deterministic()) return squash(actor_.infer(obs, actor_workspace_));
   if (!recurrent()) return actor_.infer(obs, actor_workspace_);
   return actor_.infer(trunk_->step(obs, hidden, trunk_workspace_, episode_starts), actor_workspace_);
 }
 
 Eigen::MatrixXd ActorCritic::value(const Eigen::MatrixXd& obs, const std::vector<Eigen::MatrixXd>& hidden) {
+  if (deterministic()) throw std::logic_error("ActorCritic::value: a deterministic actor has no critic");
   if (!recurrent()) return critic_.infer(obs, critic_workspace_);
   std::vector<Eigen::MatrixXd> scratch = hidden;
   nn::Workspace workspace;
@@ -98,6 +143,7 @@ PolicyEvaluation ActorCritic::heads(nn::Tape& tape, nn::Var actor_features, nn::
 
 PolicyEvaluation ActorCritic::evaluate(nn::Tape& tape, const Eigen::MatrixXd& obs, const Eigen::MatrixXd& actions) {
   if (recurrent()) throw std::logic_error("ActorCritic::evaluate: a recurrent policy needs evaluate_sequences");
+  if (deterministic()) throw std::logic_error("ActorCritic::evaluate: a deterministic actor has no likelihood or critic");
   fused_pending_ = false;
   if (def_.precision == Precision::float64) {
     const nn::Var x = tape.constant(obs);
@@ -149,7 +195,7 @@ std::vector<nn::Parameter*> ActorCritic::parameters() {
     for (nn::Parameter* p : trunk_->parameters()) all.push_back(p);
   }
   for (nn::Parameter* p : actor_.parameters()) all.push_back(p);
-  if (action_kind_ == ActionKind::continuous) all.push_back(&log_std_);
+  if (action_kind_ == ActionKind::continuous && !deterministic()) all.push_back(&log_std_);
   for (nn::Parameter* p : critic_.parameters()) all.push_back(p);
   return all;
 }

@@ -23,6 +23,12 @@ enum class PolicyKind { mlp, gru };
 /// optimizer and checkpoints are double either way; a GRU policy always trains on the tape.
 enum class Precision { float32, float64 };
 
+/// PPO's stochastic actor-critic (a Gaussian or categorical actor and a V critic), or TD3's
+/// deterministic actor: a = centre + half_range ⊙ tanh(head) inside the action bounds, without a
+/// critic (TD3's Q-networks belong to its trainer, lib/rl/td3.hpp). Sampling from a deterministic
+/// actor adds TD3's exploration noise N(0, (exploration_noise · half_range)²).
+enum class ActorKind { stochastic, deterministic };
+
 struct PolicyDef {
   PolicyKind kind = PolicyKind::mlp;
   /// Hidden widths of each head MLP (mlp: on the observation; gru: on the GRU output, may be empty).
@@ -32,6 +38,8 @@ struct PolicyDef {
   Eigen::Index gru_units = 64;
   double init_log_std = 0.0;  ///< initial log σ of the Gaussian (continuous actions)
   Precision precision = Precision::float32;
+  ActorKind actor = ActorKind::stochastic;
+  double exploration_noise = 0.1;  ///< deterministic actor: σ of a sample, in half-ranges of each dimension
 };
 
 /// One forward pass over a batch: what acting needs.
@@ -50,10 +58,12 @@ struct PolicyEvaluation {
 
 class ActorCritic {
  public:
-  /// Networks shaped for `spec`, initialized from `rng`.
+  /// Networks shaped for `spec`, initialized from `rng`. A deterministic actor needs an MLP and
+  /// continuous actions with finite bounds (std::invalid_argument otherwise; configs check first).
   ActorCritic(const PolicyDef& def, const EnvSpec& spec, Rng& rng);
 
   bool recurrent() const { return def_.kind == PolicyKind::gru; }
+  bool deterministic() const { return def_.actor == ActorKind::deterministic; }
   const PolicyDef& def() const { return def_; }
   /// Sizes of the recurrent state per layer (empty for an MLP).
   std::vector<Eigen::Index> hidden_sizes() const;
@@ -62,16 +72,19 @@ class ActorCritic {
 
   /// Acts on `obs` (B x obs, normalized). Recurrent: `hidden` is advanced in place, after zeroing
   /// rows whose `episode_starts` entry is 1. With `rng` actions are sampled, without it the
-  /// mode (argmax / mean) is taken. No tape.
+  /// mode (argmax / mean) is taken. No tape. A deterministic actor's `values` and `log_probs` are 0
+  /// (it has no critic, and TD3 needs no likelihood).
   void act(const Eigen::MatrixXd& obs, std::vector<Eigen::MatrixXd>& hidden, const Eigen::MatrixXd& episode_starts,
            Rng* rng, PolicyOutput& out);
-  /// The actor's head at `obs` (B x d: the Gaussian's mean, or the logits), advancing `hidden`
+  /// The actor's head at `obs` (B x d: the Gaussian's mean, the logits, or a deterministic
+  /// actor's action before exploration noise), advancing `hidden`
   /// like act() but without running the critic or sampling. The Gaussian's σ is exp(log_std()).
   Eigen::MatrixXd action_head(const Eigen::MatrixXd& obs, std::vector<Eigen::MatrixXd>& hidden,
                               const Eigen::MatrixXd& episode_starts);
   /// The state-independent log σ of the Gaussian, 1 x d (continuous actions).
   const nn::Matrix& log_std() const { return log_std_.value; }
   /// V(obs) without changing `hidden` (recurrent: one step on a copy, no reset) -> B x 1.
+  /// std::logic_error for a deterministic actor (no critic); so are evaluate*().
   Eigen::MatrixXd value(const Eigen::MatrixXd& obs, const std::vector<Eigen::MatrixXd>& hidden);
 
   /// MLP: records log π(actions|obs), entropy and V(obs) for M samples on `tape`. With
@@ -91,6 +104,14 @@ class ActorCritic {
   /// Every trainable parameter in a fixed order (optimizer and checkpoint order).
   std::vector<nn::Parameter*> parameters();
 
+  /// The actor network (TD3 trains a deterministic actor's MLP outside the tape).
+  nn::MLP& actor_network() { return actor_; }
+  /// Deterministic actor: the bounds' centre and half range per action dimension (1 x d).
+  const Eigen::RowVectorXd& action_centre() const { return action_centre_; }
+  const Eigen::RowVectorXd& action_half_range() const { return action_half_range_; }
+  /// Deterministic actor: centre + half_range ⊙ tanh(head) for the actor's raw outputs (B x d).
+  Eigen::MatrixXd squash(const Eigen::MatrixXd& head) const;
+
  private:
   /// Log-probs, entropy and values from the features the heads read (M x features).
   PolicyEvaluation heads(nn::Tape& tape, nn::Var actor_features, nn::Var critic_features,
@@ -103,7 +124,8 @@ class ActorCritic {
   ActionKind action_kind_;
   std::optional<nn::GRU> trunk_;
   nn::MLP actor_, critic_;
-  nn::Parameter log_std_;  ///< 1 x d (continuous only)
+  nn::Parameter log_std_;  ///< 1 x d (continuous, stochastic only)
+  Eigen::RowVectorXd action_centre_, action_half_range_;  ///< deterministic actor only
   nn::Workspace actor_workspace_, critic_workspace_, trunk_workspace_;
   // Precision::float32 training: the networks in float, their outputs as tape leaves.
   nn::FusedMLP<float> fused_actor_, fused_critic_;
