@@ -9,25 +9,11 @@
 
 namespace cpo::rl {
 
-namespace {
-
-double mean_or_nan(const std::vector<double>& values) {
-  if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
-  return std::accumulate(values.begin(), values.end(), 0.0) / static_cast<double>(values.size());
-}
-
-std::vector<std::unique_ptr<Env>> make_envs(const ExperimentConfig& config) {
-  std::vector<std::unique_ptr<Env>> envs;
-  for (int i = 0; i < config.train.num_envs; ++i) envs.push_back(make_experiment_env(config));
-  return envs;
-}
-}  // namespace
-
 PpoTrainer::PpoTrainer(const ExperimentConfig& config, ThreadPool* pool, std::shared_ptr<AdvantageCorrection> correction)
     : config_(config),
       pool_(pool),
       correction_(std::move(correction)),
-      envs_(make_envs(config), config.train.seed, pool),
+      envs_(make_experiment_envs(config), config.train.seed, pool),
       action_rng_(Rng::stream(config.train.seed, 1)),
       shuffle_rng_(Rng::stream(config.train.seed, 2)) {
   Rng init_rng = Rng::stream(config.train.seed, 3);
@@ -304,21 +290,10 @@ MetricsRow PpoTrainer::iterate() {
   if (correction_) correction_->correct_advantages(buffer_, envs_, correction_metrics);
   const MetricsRow losses = update(learning_rate, clip_coef);
 
-  std::vector<double> returns, lengths, costs, successes;
-  for (const EpisodeRecord& episode : finished) {
-    returns.push_back(episode.episode_return);
-    lengths.push_back(episode.length);
-    costs.push_back(episode.episode_cost);
-    successes.push_back(episode.success ? 1.0 : 0.0);
-  }
   seconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-  MetricsRow row = {{"charts/learning_rate", learning_rate},
-                    {"charts/clip_coef", clip_coef},
-                    {"charts/episodic_return", mean_or_nan(returns)},
-                    {"charts/episodic_length", mean_or_nan(lengths)},
-                    {"charts/episodic_cost", mean_or_nan(costs)},
-                    {"charts/success_rate", mean_or_nan(successes)},
-                    {"charts/episodes", static_cast<double>(finished.size())}};
+  MetricsRow row = {{"charts/learning_rate", learning_rate}, {"charts/clip_coef", clip_coef}};
+  const MetricsRow episodes = episode_metrics(finished);
+  row.insert(row.end(), episodes.begin(), episodes.end());
   row.insert(row.end(), losses.begin(), losses.end());
   row.insert(row.end(), correction_metrics.begin(), correction_metrics.end());
   row.emplace_back("charts/sps", static_cast<double>(global_step_ - steps_at_start_) / seconds_);

@@ -20,17 +20,10 @@
 #include "rl/policy.hpp"
 #include "rl/ppo_loss.hpp"
 #include "rl/rollout.hpp"
+#include "rl/trainer.hpp"
 #include "rl/vector_env.hpp"
 
 namespace cpo::rl {
-
-/// Thrown when a loss or gradient is NaN/Inf; the run stops without writing a checkpoint, so
-/// the last good one (if the run wrote one) stays on disk. The message says what diverged and
-/// where; the training loop adds which checkpoint, if any, is kept.
-class TrainingDiverged : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
 
 /// The extension point of CPO (DESIGN.md §3: A_causal = A_GAE + λ·Φ). Invoked once per
 /// iteration after GAE and before the update, with the whole rollout (observations, actions,
@@ -51,7 +44,7 @@ class AdvantageCorrection {
   virtual void load_state(const nn::TensorArchive& /*archive*/, const std::string& /*source*/) {}
 };
 
-class PpoTrainer {
+class PpoTrainer final : public Trainer {
  public:
   /// Builds num_envs envs, the policy, Adam and normalizers for `config`. `pool` (may be null)
   /// steps the envs; `correction` (may be null) is the advantage hook.
@@ -60,29 +53,26 @@ class PpoTrainer {
 
   /// One iteration (rollout, advantages, update); returns its metrics row (CleanRL's keys:
   /// charts/episodic_return, charts/sps, losses/approx_kl, ...). Throws TrainingDiverged.
-  MetricsRow iterate();
+  MetricsRow iterate() override;
 
-  bool finished() const { return iteration_ >= config_.num_iterations(); }
-  std::int64_t global_step() const { return global_step_; }
-  std::int64_t iteration() const { return iteration_; }
-  const ExperimentConfig& config() const { return config_; }
-  const EnvSpec& spec() const { return envs_.spec(); }
+  bool finished() const override { return iteration_ >= config_.num_iterations(); }
+  std::int64_t global_step() const override { return global_step_; }
+  std::int64_t iteration() const override { return iteration_; }
+  std::int64_t total_steps() const override { return config_.num_iterations() * config_.batch_size(); }
+  const ExperimentConfig& config() const override { return config_; }
+  const EnvSpec& spec() const override { return envs_.spec(); }
   ActorCritic& policy() { return *policy_; }
   const ObservationNormalizer& obs_normalizer() const { return obs_normalizer_; }
   const RolloutBuffer& rollout() const { return buffer_; }
 
   /// Everything needed to continue bit-identically: parameters, Adam, normalizers, RNG states,
   /// env states (episode numbers + actions since reset), recurrent state, counters.
-  nn::TensorArchive checkpoint() const;
+  nn::TensorArchive checkpoint() const override;
   /// Restores a checkpoint written by a trainer of the same config; `source` names it in
   /// errors (InputError on a mismatch).
-  void restore(const nn::TensorArchive& archive, const std::string& source);
-  /// Writes checkpoint.bin atomically: parameters, state and the header (format version, env,
-  /// condition, specs, policy, step), one file, one rename, so header and body never disagree.
-  /// Then checkpoint.json, the header for people and tools (loaders read the archive's copy).
-  void save_checkpoint(const RunDir& run) const;
+  void restore(const nn::TensorArchive& archive, const std::string& source) override;
   /// The header stored in the archive's meta under "header" (and copied to checkpoint.json).
-  json checkpoint_header() const;
+  json checkpoint_header() const override;
 
  private:
   /// The inputs of one minibatch (or shard): MLP rows, or GRU sequences.

@@ -46,10 +46,6 @@ nn::TensorArchive PpoTrainer::checkpoint() const {
   for (std::size_t layer = 0; layer < hidden_.size(); ++layer) {
     archive.tensors["rollout/hidden/" + std::to_string(layer)] = hidden_[layer];
   }
-  const VectorEnv::State env_state = envs_.state();
-  for (std::size_t i = 0; i < env_state.actions_since_reset.size(); ++i) {
-    archive.tensors["envs/" + std::to_string(i) + "/actions"] = env_state.actions_since_reset[i];
-  }
   archive.meta["trainer"] = {{"format_version", kCheckpointFormatVersion},
                                {"env", config_.env.name},
                                {"global_step", global_step_},
@@ -57,12 +53,8 @@ nn::TensorArchive PpoTrainer::checkpoint() const {
                                {"rng_action", rng_to_json(action_rng_)},
                                {"rng_shuffle", rng_to_json(shuffle_rng_)},
                                {"obs_norm_count", obs_normalizer_.stats.count},
-                               {"reward_norm_count", reward_scaler_.stats.count},
-                               {"env_episodes", env_state.episodes},
-                               {"env_episode_returns", env_state.episode_returns},
-                               {"env_episode_costs", env_state.episode_costs},
-                               {"env_episode_lengths", env_state.episode_lengths},
-                               {"env_state_hashes", env_state.state_hashes}};
+                               {"reward_norm_count", reward_scaler_.stats.count}};
+  store_env_states(envs_, archive);
   archive.meta["header"] = checkpoint_header();
   if (correction_) correction_->save_state(archive);
   return archive;
@@ -107,25 +99,7 @@ void PpoTrainer::restore(const nn::TensorArchive& archive, const std::string& so
   for (std::size_t layer = 0; layer < hidden_.size(); ++layer) {
     read_matrix("rollout/hidden/" + std::to_string(layer), hidden_[layer]);
   }
-  VectorEnv::State env_state;
-  env_state.episodes = json_at<std::vector<std::uint64_t>>(meta, "/trainer/env_episodes", source);
-  env_state.episode_returns = json_at<std::vector<double>>(meta, "/trainer/env_episode_returns", source);
-  env_state.episode_costs = json_at<std::vector<double>>(meta, "/trainer/env_episode_costs", source);
-  env_state.episode_lengths = json_at<std::vector<int>>(meta, "/trainer/env_episode_lengths", source);
-  env_state.state_hashes = json_at<std::vector<std::uint64_t>>(meta, "/trainer/env_state_hashes", source);
-  for (const std::size_t size : {env_state.episode_returns.size(), env_state.episode_costs.size(),
-                                 env_state.episode_lengths.size(), env_state.state_hashes.size()}) {
-    if (size != envs_.size() || env_state.episodes.size() != envs_.size()) {
-      throw InputError(source, "/trainer/env_episodes", "the state of " + std::to_string(envs_.size()) + " envs");
-    }
-  }
-  for (std::size_t i = 0; i < env_state.episodes.size(); ++i) {
-    const std::string name = "envs/" + std::to_string(i) + "/actions";
-    const auto found = archive.tensors.find(name);
-    if (found == archive.tensors.end()) throw InputError(source, "tensor " + name, "the actions since reset of env " + std::to_string(i));
-    env_state.actions_since_reset.push_back(found->second);
-  }
-  envs_.restore(env_state);
+  restore_env_states(archive, envs_, source);
   action_rng_ = rng_from_json(meta, "/trainer/rng_action", source);
   shuffle_rng_ = rng_from_json(meta, "/trainer/rng_shuffle", source);
   global_step_ = json_at<std::int64_t>(meta, "/trainer/global_step", source);
@@ -133,12 +107,6 @@ void PpoTrainer::restore(const nn::TensorArchive& archive, const std::string& so
   steps_at_start_ = global_step_;
   seconds_ = 0.0;
   if (correction_) correction_->load_state(archive, source);
-}
-
-void PpoTrainer::save_checkpoint(const RunDir& run) const {
-  const nn::TensorArchive archive = checkpoint();
-  nn::save_archive(run.checkpoint_bin(), archive);
-  write_json_atomic(run.checkpoint_json(), archive.meta.at("header"));
 }
 
 }  // namespace cpo::rl
