@@ -79,7 +79,9 @@ TunedTraining tune_and_train(const cpo::json& config, const std::string& file, c
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Train a PPO or CPO policy (CleanRL-faithful PPO; CPO when /cpo/lambda > 0) from a JSON experiment config.\n"
+  CLI::App app{"Train a policy from a JSON experiment config: /algo = ppo (CleanRL-faithful PPO; CPO when /cpo/lambda > 0,\n"
+               "the default), td3 (CleanRL-faithful TD3) or dac (TD3 with one twin critic per reward term, masked by the\n"
+               "SCM; docs/dac.md).\n"
                "Writes a run directory: config.json (resolved), checkpoint.bin + checkpoint.json, metrics.csv,\n"
                "figures/learning_curve.png. Exit codes: 0 success, 1 runtime failure (e.g. NaN loss), 2 bad input."};
   cpo::CommonOptions common;
@@ -126,6 +128,10 @@ int main(int argc, char** argv) {
       const std::filesystem::path run_dir = out.empty() ? default_run_dir(common.config_path) : std::filesystem::path(out);
       if (!tune) {
         result = cpo::rl::start_training(config, file, run_dir, options);
+      } else if (config.at("algo") != "ppo") {
+        throw cpo::InputError(file, "/algo",
+                              "ppo with --tune-lambda (λ weighs CPO's causal advantage, a correction of PPO's), got " +
+                                  config.at("algo").dump());
       } else {
         TunedTraining tuned = tune_and_train(config, file, run_dir, options, tune_only);
         tuning = cpo::eval::tuning_to_json(tuned.tuning);

@@ -71,7 +71,7 @@ RunEvaluation evaluate_run(const RunDir& run, const RunEvaluationOptions& option
   const std::uint64_t seed = options.seed.value_or(trained.config.train.seed + 1);
   PolicyAgent agent(trained, deterministic, seed);
   const EvalOptions episodes{options.episodes > 0 ? options.episodes : trained.config.eval.episodes, seed,
-                             trained.config.ppo.gamma};
+                             trained.config.gamma()};
   const bool explainable = env->ground_truth_scm().has_value();
   if (options.traces && !explainable) throw InputError("--explain", "", "a run on an env with a ground-truth SCM");
   const bool post_hoc_kind = options.explainer != explain::ExplainerKind::causal;

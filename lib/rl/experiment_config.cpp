@@ -89,12 +89,60 @@ void declare_tune_section(ConfigSchema& schema) {
   schema.number("/tune/xi", tune.xi, "expected-improvement exploration margin (objective units)").at_least(0);
 }
 
+std::string to_string(Algo algo) {
+  switch (algo) {
+    case Algo::td3: return "td3";
+    case Algo::dac: return "dac";
+    default: return "ppo";
+  }
+}
+
+void declare_off_policy_sections(ConfigSchema& schema) {
+  const Td3Config td3;
+  const DacConfig dac;
+  schema.choice("/algo", {"ppo", "td3", "dac"}, "ppo",
+                "training algorithm: ppo (CPO when /cpo/lambda > 0; sections /ppo, /cpo), td3 (section /td3), or dac "
+                "(TD3 with one twin critic per reward term, masked by the SCM; sections /td3, /dac; docs/dac.md)");
+  schema.section("/td3", "TD3 and DAC hyper-parameters (CleanRL td3_continuous_action names; /algo = td3 or dac)");
+  schema.number("/td3/learning_rate", td3.learning_rate, "Adam step size of the actor and the critics (1)").above(0).at_most(1);
+  schema.integer("/td3/buffer_size", td3.buffer_size, "replay buffer capacity (transitions)").in(1, 100000000);
+  schema.number("/td3/gamma", td3.gamma, "discount factor (1)").in(0, 1);
+  schema.number("/td3/tau", td3.tau, "Polyak coefficient of the target networks (1)").above(0).at_most(1);
+  schema.integer("/td3/batch_size", td3.batch_size, "transitions sampled per gradient step (transitions)").in(1, 1 << 20);
+  schema.number("/td3/policy_noise", td3.policy_noise,
+                "target policy smoothing noise σ (half-ranges of each action dimension)")
+      .at_least(0);
+  schema.number("/td3/noise_clip", td3.noise_clip, "clip of the smoothing noise (half-ranges)").at_least(0);
+  schema.number("/td3/exploration_noise", td3.exploration_noise,
+                "σ of the Gaussian behaviour noise added to the actor's action (half-ranges)")
+      .at_least(0);
+  schema.integer("/td3/learning_starts", td3.learning_starts,
+                 "env steps of uniform random actions before the first gradient step (steps)")
+      .at_least(0);
+  schema.integer("/td3/policy_frequency", td3.policy_frequency,
+                 "critic updates per actor and target-network update (policy delay) (1)")
+      .in(1, 1000);
+  schema.integer("/td3/steps_per_iteration", td3.steps_per_iteration,
+                 "env steps per iteration: one metrics.csv row; checkpoints and --stop-after fall on iteration ends "
+                 "(steps)")
+      .in(1, 100000000);
+  schema.boolean("/td3/scale_obs", td3.scale_obs,
+                 "map every observation feature with finite bounds linearly onto [-1, 1] (fixed, from the env's spec)");
+  schema.section("/dac", "DAC: one TD3 twin critic per reward term, masked by the SCM (/algo = dac; docs/dac.md)");
+  schema.choice("/dac/masks", {"scm", "none"}, dac.scm_masks ? "scm" : "none",
+                "scm: each term's critic reads the observation features and action dimensions that are SCM ancestors "
+                "of the term, and an action dimension's actor gradient sums the critics of the terms it causes; none: "
+                "every critic reads everything (the ablation)");
+  schema.string("/dac/scm", dac.scm, "the graph of the masks: ground_truth (the env's) or expert:FILE (an SCM spec)");
+}
+
 const ConfigSchema& ppo_experiment_schema() {
   static const ConfigSchema schema = [] {
     ConfigSchema built;
     declare_ppo_experiment(built);
     declare_cpo_section(built);  // /cpo/lambda = 0 by default: a PPO config stays PPO
     declare_tune_section(built);
+    declare_off_policy_sections(built);  // /algo = ppo by default
     return built;
   }();
   return schema;
@@ -186,6 +234,38 @@ void read_policy(const FieldReader& read, PolicyDef& policy) {
   policy.precision = read.get<std::string>("/policy/precision") == "float64" ? Precision::float64 : Precision::float32;
 }
 
+void read_td3(const FieldReader& read, Td3Config& td3) {
+  read(td3.learning_rate, "/td3/learning_rate");
+  read(td3.buffer_size, "/td3/buffer_size");
+  read(td3.gamma, "/td3/gamma");
+  read(td3.tau, "/td3/tau");
+  read(td3.batch_size, "/td3/batch_size");
+  read(td3.policy_noise, "/td3/policy_noise");
+  read(td3.noise_clip, "/td3/noise_clip");
+  read(td3.exploration_noise, "/td3/exploration_noise");
+  read(td3.learning_starts, "/td3/learning_starts");
+  read(td3.policy_frequency, "/td3/policy_frequency");
+  read(td3.steps_per_iteration, "/td3/steps_per_iteration");
+  read(td3.scale_obs, "/td3/scale_obs");
+}
+
+/// The off-policy algorithms' combinations: an MLP (deterministic) actor, no causal advantage,
+/// iterations of whole vector steps, a batch the buffer can hold.
+void check_off_policy(const ExperimentConfig& config, const json& resolved, const std::string& file) {
+  const std::string algo = to_string(config.algo);
+  if (config.policy.kind != PolicyKind::mlp)
+    throw InputError(file, "/policy/type", "mlp with /algo = " + algo + " (its actor and critics are MLPs), got \"gru\"");
+  if (const double lambda = json_at_or<double>(resolved, "/cpo/lambda", 0.0, file); lambda != 0.0)
+    throw InputError(file, "/cpo/lambda", "0 with /algo = " + algo + " (the causal advantage corrects PPO's advantage; "
+                                          "set /algo = ppo for CPO), got " + format_number(lambda));
+  if (config.td3.steps_per_iteration % config.train.num_envs != 0)
+    throw InputError(file, "/td3/steps_per_iteration",
+                     "a multiple of /train/num_envs = " + std::to_string(config.train.num_envs) +
+                         " (an iteration is whole steps of every env)");
+  if (config.td3.batch_size > config.td3.buffer_size)
+    throw InputError(file, "/td3/batch_size", "at most /td3/buffer_size = " + std::to_string(config.td3.buffer_size));
+}
+
 /// InputError unless a rollout fits the run and cuts into whole minibatches (of samples, or
 /// of BPTT chunks for a recurrent policy).
 void check_batch_shape(const ExperimentConfig& config, const std::string& file) {
@@ -221,7 +301,19 @@ ExperimentConfig parse_experiment(const json& resolved, const std::string& file)
   read_env_and_train(read, config);
   read_ppo(read, config.ppo);
   read_policy(read, config.policy);
-  check_batch_shape(config, file);
+  // A document resolved without /algo (a schema of PPO's sections alone) is PPO.
+  const std::string algo = json_at_or<std::string>(resolved, "/algo", "ppo", file);
+  if (algo == "ppo") {
+    check_batch_shape(config, file);
+    return config;
+  }
+  config.algo = algo == "td3" ? Algo::td3 : Algo::dac;
+  read_td3(read, config.td3);
+  config.dac.scm_masks = json_at_or<std::string>(resolved, "/dac/masks", "scm", file) == "scm";
+  config.dac.scm = json_at_or<std::string>(resolved, "/dac/scm", config.dac.scm, file);
+  config.policy.actor = ActorKind::deterministic;
+  config.policy.exploration_noise = config.td3.exploration_noise;
+  check_off_policy(config, resolved, file);
   return config;
 }
 

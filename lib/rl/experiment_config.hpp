@@ -47,15 +47,46 @@ struct PpoConfig {
   int seq_len = 16;  ///< BPTT chunk length of recurrent policies (/policy/seq_len)
 };
 
+/// The training algorithm (/algo): PPO (CPO when /cpo/lambda > 0), TD3, or DAC (docs/dac.md).
+enum class Algo { ppo, td3, dac };
+
+/// "ppo" | "td3" | "dac".
+std::string to_string(Algo algo);
+
+/// TD3 hyper-parameters (/td3; DAC uses them too), named as in CleanRL's td3_continuous_action.py.
+struct Td3Config {
+  double learning_rate = 3e-4;          ///< Adam step size of the actor and of the critics
+  std::int64_t buffer_size = 1000000;   ///< replay capacity (transitions)
+  double gamma = 0.99;
+  double tau = 0.005;                   ///< Polyak coefficient of the target networks
+  int batch_size = 256;                 ///< transitions per gradient step
+  double policy_noise = 0.2;            ///< target policy smoothing σ (half-ranges)
+  double noise_clip = 0.5;              ///< clip of the smoothing noise (half-ranges)
+  double exploration_noise = 0.1;       ///< σ of the behaviour noise (half-ranges)
+  std::int64_t learning_starts = 25000; ///< env steps of uniform random actions before learning
+  int policy_frequency = 2;             ///< critic updates per actor (and target) update
+  std::int64_t steps_per_iteration = 1000;  ///< env steps per iteration (one metrics.csv row)
+  bool scale_obs = false;               ///< map bounded observation features onto [-1, 1]
+};
+
+/// DAC (/dac): TD3 with one twin critic per reward term, each masked by the SCM (docs/dac.md).
+struct DacConfig {
+  bool scm_masks = true;          ///< /dac/masks = scm (false: none, every critic reads everything)
+  std::string scm = "ground_truth";  ///< the graph the masks come from: ground_truth | expert:FILE
+};
+
 struct EvalConfig {
   int episodes = 100;
   bool deterministic = true;
 };
 
 struct ExperimentConfig {
+  Algo algo = Algo::ppo;
   EnvConfig env;
   TrainConfig train;
   PpoConfig ppo;
+  Td3Config td3;
+  DacConfig dac;
   PolicyDef policy;
   EvalConfig eval;
   json resolved;            ///< the whole resolved document (later sections read their part)
@@ -64,6 +95,11 @@ struct ExperimentConfig {
   std::int64_t batch_size() const { return static_cast<std::int64_t>(train.num_envs) * ppo.num_steps; }
   /// Rollout/update iterations: total_steps / batch_size (CleanRL's num_iterations).
   std::int64_t num_iterations() const { return train.total_steps / batch_size(); }
+  /// The discount of the configured algorithm (/ppo/gamma or /td3/gamma).
+  double gamma() const { return algo == Algo::ppo ? ppo.gamma : td3.gamma; }
+  /// Whether the policy reads normalized observations: PPO's running statistics (/ppo/norm_obs)
+  /// or TD3's fixed bounds scaling (/td3/scale_obs), both stored as an ObservationNormalizer.
+  bool normalizes_observations() const { return algo == Algo::ppo ? ppo.norm_obs : td3.scale_obs; }
 };
 
 /// The λ tuning of `cpo-train --tune-lambda` (/tune, DESIGN.md §3): Bayesian optimization of
@@ -83,16 +119,21 @@ struct TuneConfig {
 void declare_ppo_experiment(ConfigSchema& schema);
 /// Declares the /tune section (TuneConfig's fields, with its defaults).
 void declare_tune_section(ConfigSchema& schema);
+/// Declares /algo and the /td3 and /dac sections.
+void declare_off_policy_sections(ConfigSchema& schema);
 /// The schema of every experiment, built once: declare_ppo_experiment plus CPO's /cpo section
-/// (declare_cpo_section; /cpo/lambda = 0 by default, so a PPO config trains PPO exactly) and the
-/// /tune section of its λ tuning.
+/// (declare_cpo_section; /cpo/lambda = 0 by default, so a PPO config trains PPO exactly), the
+/// /tune section of its λ tuning, and /algo with the /td3 and /dac sections (/algo = ppo by
+/// default).
 const ConfigSchema& ppo_experiment_schema();
 /// The typed /tune section; InputError(file, pointer, ...) when trials < initial_points or
 /// lambda_max <= lambda_min.
 TuneConfig parse_tune_section(const json& resolved, const std::string& file);
 
 /// The typed view of a resolved config; throws InputError(file, pointer, ...) for combinations
-/// the schema cannot express (minibatches that do not divide the batch, an unknown condition).
+/// the schema cannot express (minibatches that do not divide the batch, an unknown condition,
+/// /algo = td3 with a GRU policy or /cpo/lambda > 0). With /algo = td3 or dac the policy is a
+/// deterministic actor (PolicyDef::actor) with /td3/exploration_noise.
 ExperimentConfig parse_experiment(const json& resolved, const std::string& file);
 
 }  // namespace cpo::rl

@@ -42,7 +42,7 @@ TrainedPolicy load_trained_policy(const RunDir& run) {
   trained.policy = std::make_unique<ActorCritic>(trained.config.policy, trained.spec, unused_init);
   nn::restore_parameters(archive, trained.policy->parameters(), source);
   const Eigen::Index obs_size = trained.spec.observation_size();
-  trained.normalizer = ObservationNormalizer(obs_size, trained.config.ppo.norm_obs);
+  trained.normalizer = ObservationNormalizer(obs_size, trained.config.normalizes_observations());
   trained.normalizer.stats.mean = nn::require_tensor(archive, "obs_norm/mean", obs_size, 1, source).col(0);
   trained.normalizer.stats.var = nn::require_tensor(archive, "obs_norm/var", obs_size, 1, source).col(0);
   trained.normalizer.stats.count = json_at<double>(archive.meta, "/trainer/obs_norm_count", source);

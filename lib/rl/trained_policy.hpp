@@ -15,6 +15,8 @@ namespace cpo::rl {
 struct TrainedPolicy {
   ExperimentConfig config;
   EnvSpec spec;
+  /// PPO's actor-critic, or a TD3/DAC run's deterministic actor (ActorKind::deterministic: acts
+  /// with its action, or that plus exploration noise when sampled; no critic).
   std::unique_ptr<ActorCritic> policy;
   ObservationNormalizer normalizer;  ///< frozen statistics of the run
   std::int64_t global_step = 0;

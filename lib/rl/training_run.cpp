@@ -60,13 +60,13 @@ void check_training_health(const EnvSpec& spec, std::int64_t iteration, const Me
 
 namespace {
 
-TrainingRunResult train_loop(const RunDir& run, PpoTrainer& trainer, const TrainingRunOptions& options) {
+TrainingRunResult train_loop(const RunDir& run, Trainer& trainer, const TrainingRunOptions& options) {
   const ExperimentConfig& config = trainer.config();
   TrainingRunResult result;
   result.run = run;
   result.env = config.env.name;
   const std::int64_t start_steps = trainer.global_step();
-  const std::int64_t total_steps = config.num_iterations() * config.batch_size();
+  const std::int64_t total_steps = trainer.total_steps();
   MetricsWriter metrics(run.metrics_csv());
   Progress progress(ProgressDef{.total_steps = total_steps, .start_steps = start_steps, .metric_name = "return"});
   const auto started = std::chrono::steady_clock::now();
@@ -115,15 +115,21 @@ TrainingRunResult train_loop(const RunDir& run, PpoTrainer& trainer, const Train
 
 }  // namespace
 
+std::unique_ptr<Trainer> make_trainer(const ExperimentConfig& config, ThreadPool* pool,
+                                      const TrainingRunOptions& options) {
+  if (config.algo != Algo::ppo) return std::make_unique<Td3Trainer>(config, pool);
+  return std::make_unique<PpoTrainer>(config, pool, options.make_correction ? options.make_correction(config) : nullptr);
+}
+
 TrainingRunResult start_training(const json& resolved_config, const std::string& config_file,
                                  const std::filesystem::path& out, const TrainingRunOptions& options) {
   const ExperimentConfig config = parse_experiment(resolved_config, config_file);
   ThreadPool pool(options.threads);
   // Built before the run directory, so an invalid env or option leaves nothing behind.
-  PpoTrainer trainer(config, &pool, options.make_correction ? options.make_correction(config) : nullptr);
+  const std::unique_ptr<Trainer> trainer = make_trainer(config, &pool, options);
   const RunDir run = create_run_dir(out);
   write_run_config(run, resolved_config);
-  return train_loop(run, trainer, options);
+  return train_loop(run, *trainer, options);
 }
 
 TrainingRunResult resume_training(const std::filesystem::path& run_dir, const TrainingRunOptions& options) {
@@ -136,18 +142,18 @@ TrainingRunResult resume_training(const std::filesystem::path& run_dir, const Tr
   const ExperimentConfig config =
       parse_experiment(options.schema->resolve(read_run_config(run), config_file), config_file);
   ThreadPool pool(options.threads);
-  PpoTrainer trainer(config, &pool, options.make_correction ? options.make_correction(config) : nullptr);
+  const std::unique_ptr<Trainer> trainer = make_trainer(config, &pool, options);
   if (std::filesystem::exists(run.checkpoint_bin())) {
     const nn::TensorArchive archive = nn::load_archive(run.checkpoint_bin());
-    trainer.restore(archive, run.checkpoint_bin().string());
+    trainer->restore(archive, run.checkpoint_bin().string());
     // checkpoint.json is a copy of the archive's header; a kill between the two renames leaves it stale.
-    write_json_atomic(run.checkpoint_json(), trainer.checkpoint_header());
-    spdlog::info("resuming {} from step {}", run.root.string(), trainer.global_step());
+    write_json_atomic(run.checkpoint_json(), trainer->checkpoint_header());
+    spdlog::info("resuming {} from step {}", run.root.string(), trainer->global_step());
   } else {
     spdlog::info("resuming {}: no checkpoint yet, starting from step 0", run.root.string());
   }
-  truncate_metrics(run.metrics_csv(), trainer.global_step());
-  return train_loop(run, trainer, options);
+  truncate_metrics(run.metrics_csv(), trainer->global_step());
+  return train_loop(run, *trainer, options);
 }
 
 json training_result_to_json(const TrainingRunResult& result) {

@@ -1,6 +1,7 @@
 #pragma once
-/// A training run on disk (DESIGN.md §4): creates or reopens the run directory, drives
-/// PpoTrainer, appends metrics.csv, writes checkpoints (every /train/checkpoint_every steps and
+/// A training run on disk (DESIGN.md §4): creates or reopens the run directory, drives the
+/// config's trainer (PpoTrainer for /algo = ppo, Td3Trainer for td3 and dac) through the Trainer
+/// interface, appends metrics.csv, writes checkpoints (every /train/checkpoint_every steps and
 /// at the end) and shows a progress line on a terminal. cpo-train is a thin layer over this.
 #include <cstdint>
 #include <filesystem>
@@ -12,6 +13,7 @@
 #include "core/json.hpp"
 #include "core/run_dir.hpp"
 #include "rl/ppo.hpp"
+#include "rl/td3.hpp"
 
 namespace cpo::rl {
 
@@ -23,9 +25,13 @@ struct TrainingRunOptions {
   /// The schema the run's config.json is resolved with on resume (a method that adds a config
   /// section passes its extended schema).
   const ConfigSchema* schema = &ppo_experiment_schema();
-  /// Builds the advantage hook for the run's config (unset: plain PPO).
+  /// Builds the advantage hook for the run's config (unset: plain PPO; /algo = ppo only).
   std::function<std::shared_ptr<AdvantageCorrection>(const ExperimentConfig&)> make_correction;
 };
+
+/// The trainer of `config`'s /algo: PpoTrainer (with options.make_correction's hook) or Td3Trainer.
+std::unique_ptr<Trainer> make_trainer(const ExperimentConfig& config, ThreadPool* pool,
+                                      const TrainingRunOptions& options);
 
 /// Thresholds of the health checks every training iteration runs (docs/core.md "Training
 /// health"). A policy whose entropy falls below them has collapsed to (nearly) deterministic

@@ -218,3 +218,69 @@ TEST(PpoApps, ResumeAfterAnInterruptionEndsIdentically) {
 }
 
 }  // namespace
+
+namespace {
+
+const std::string kPendulumTd3 = std::string(CPO_SOURCE_DIR) + "/configs/pendulum_td3.json";
+
+/// A small TD3 run on Pendulum: 3,000 steps, learning from step 1,000, 32-unit networks.
+std::string short_td3(const fs::path& out, const std::string& extra = "") {
+  return "--config " + kPendulumTd3 +
+         " --set /train/total_steps=3000 --set /td3/learning_starts=1000 --set /train/checkpoint_every=1000"
+         " --set '/policy/hidden=[32,32]' --out " + out.string() + " " + extra;
+}
+
+TEST(Td3Apps, ATd3RunResumesIdenticallyAndEvaluatesLikeAPpoRun) {
+  const fs::path whole = scratch("td3-whole"), split = scratch("td3-split");
+  const Result trained = run("cpo-train", short_td3(whole, "--json"));
+  ASSERT_EQ(trained.exit_code, 0) << trained.err;
+  EXPECT_EQ(cpo::json::parse(trained.out)["global_step"], 3000);
+  const cpo::json header = cpo::read_json_file(whole / "checkpoint.json");
+  EXPECT_EQ(header["algo"], "td3");
+  EXPECT_EQ(header["reward_terms"], cpo::json::array({"reward"}));
+  const cpo::MetricsTable metrics = cpo::read_metrics(whole / "metrics.csv");
+  for (const char* column : {"charts/episodic_return", "losses/qf1_loss", "losses/qf1_values", "losses/actor_loss",
+                             "charts/sps"}) {
+    EXPECT_NE(std::find(metrics.columns.begin(), metrics.columns.end(), column), metrics.columns.end()) << column;
+  }
+
+  ASSERT_EQ(run("cpo-train", short_td3(split, "--stop-after 2000")).exit_code, 0);
+  const Result resumed = run("cpo-train", "--resume " + split.string() + " --json");
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
+  expect_same_table(metrics_without_timing(whole / "metrics.csv"), metrics_without_timing(split / "metrics.csv"));
+  EXPECT_EQ(cpo::read_file(whole / "checkpoint.bin"), cpo::read_file(split / "checkpoint.bin"));
+
+  for (const char* mode : {"--deterministic", "--stochastic"}) {
+    const Result eval = run("cpo-eval", "--run " + whole.string() + " --episodes 3 " + mode + " --json");
+    ASSERT_EQ(eval.exit_code, 0) << eval.err;
+    const cpo::json report = cpo::json::parse(eval.out);
+    EXPECT_EQ(report["env"], "pendulum");
+    EXPECT_TRUE(std::isfinite(report["return"]["mean"].get<double>()));
+  }
+}
+
+TEST(Td3Apps, LambdaTuningOfATd3ConfigIsRefused) {
+  const Result tuned = run("cpo-train", "--config " + kPendulumTd3 + " --tune-lambda --out " + scratch("td3-tune").string());
+  EXPECT_EQ(tuned.exit_code, 2);
+  EXPECT_NE(tuned.err.find("/algo"), std::string::npos) << tuned.err;
+}
+
+TEST(Td3Apps, ADacRunOnDrivingIsEvaluatedAndScoredLikeAnyPolicy) {
+  const fs::path out = scratch("dac-driving");
+  const Result trained = run("cpo-train", "--config " + std::string(CPO_SOURCE_DIR) +
+                                              "/configs/driving_dac.json --set /train/total_steps=2000"
+                                              " --set /td3/learning_starts=1000 --set '/policy/hidden=[16]' --out " +
+                                              out.string());
+  ASSERT_EQ(trained.exit_code, 0) << trained.err;
+  const cpo::json header = cpo::read_json_file(out / "checkpoint.json");
+  EXPECT_EQ(header["algo"], "dac");
+  ASSERT_EQ(header["critic_inputs"].size(), 5u);
+  EXPECT_EQ(header["critic_inputs"][2]["action"], cpo::json::array({"steer"}));  // steer_effort
+  const Result eval = run("cpo-eval", "--run " + out.string() + " --episodes 2 --json");
+  ASSERT_EQ(eval.exit_code, 0) << eval.err;
+  const cpo::json report = cpo::json::parse(eval.out);
+  EXPECT_TRUE(report.contains("cfs"));
+  EXPECT_TRUE(report.contains("attribution"));
+}
+
+}  // namespace
