@@ -1,5 +1,6 @@
 #include "scm/graph.hpp"
 
+#include <algorithm>
 #include <map>
 #include <stdexcept>
 
@@ -116,6 +117,24 @@ std::optional<std::vector<std::string>> adjustment_set(const Scm& scm, const std
   for (const std::string& node : candidate)
     if (z.count(node) != 0) result.push_back(node);
   return result;
+}
+
+int structural_hamming_distance(const std::vector<Edge>& a, const std::vector<Edge>& b) {
+  // Each pair under its sorted names, with the orientation (or both, in a graph with a 2-cycle).
+  const auto oriented = [](const std::vector<Edge>& edges) {
+    std::map<Edge, std::set<Edge>> pairs;
+    for (const Edge& edge : edges) pairs[std::minmax(edge.first, edge.second)].insert(edge);
+    return pairs;
+  };
+  const std::map<Edge, std::set<Edge>> in_a = oriented(a), in_b = oriented(b);
+  int distance = 0;
+  for (const auto& [pair, edges] : in_a) {
+    const auto other = in_b.find(pair);
+    if (other == in_b.end() || other->second != edges) ++distance;
+  }
+  for (const auto& [pair, edges] : in_b)
+    if (in_a.count(pair) == 0) ++distance;
+  return distance;
 }
 
 }  // namespace cpo::scm

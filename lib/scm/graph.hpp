@@ -30,4 +30,10 @@ bool is_backdoor_set(const Scm& scm, const std::string& treatment, const std::st
 std::optional<std::vector<std::string>> adjustment_set(const Scm& scm, const std::string& treatment,
                                                        const std::string& outcome);
 
+/// The structural Hamming distance between two graphs: the number of unordered pairs of
+/// variables joined by an edge in either graph whose edges differ (present in one only, or
+/// oriented the other way), i.e. the additions, removals and reversals that turn one into the
+/// other (a reversal counts once). Variables in one graph only keep their edges in the count.
+int structural_hamming_distance(const std::vector<Edge>& a, const std::vector<Edge>& b);
+
 }  // namespace cpo::scm

@@ -233,10 +233,7 @@ void marginalize(Mechanism& mechanism, const std::string& confounder, double mea
 
 void omit_confounders(PerturbResult& result, const Scm& scm, double magnitude, Rng& rng, const std::string& file) {
   check_fraction(magnitude, false, "the latent common causes to omit");
-  std::vector<std::string> confounders;
-  for (const Variable& variable : scm.variables)
-    if (variable.role == VariableRole::latent && children_of(scm, variable.name).size() >= 2)
-      confounders.push_back(variable.name);
+  std::vector<std::string> confounders = latent_common_causes(scm);
   if (confounders.empty())
     throw InputError(file, "/variables", "a latent variable with two or more children (a confounder to omit)");
   const auto count = std::max<std::size_t>(1, static_cast<std::size_t>(std::lround(magnitude * static_cast<double>(confounders.size()))));
@@ -289,6 +286,14 @@ void threshold_linear(PerturbResult& result, const Scm& scm, double magnitude, R
 }
 
 }  // namespace
+
+std::vector<std::string> latent_common_causes(const Scm& scm) {
+  std::vector<std::string> confounders;
+  for (const Variable& variable : scm.variables)
+    if (variable.role == VariableRole::latent && children_of(scm, variable.name).size() >= 2)
+      confounders.push_back(variable.name);
+  return confounders;
+}
 
 PerturbResult perturb(const Scm& scm, PerturbKind kind, double magnitude, std::uint64_t seed, const std::string& file) {
   PerturbResult result;

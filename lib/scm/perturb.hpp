@@ -28,6 +28,9 @@ struct PerturbResult {
   std::vector<std::string> thresholded;   ///< variables made binary (functional_form)
 };
 
+/// The latent variables with two or more children, in spec order: what omit_confounder drops.
+std::vector<std::string> latent_common_causes(const Scm& scm);
+
 /// Perturbs `scm`; deterministic in `seed`. `magnitude` in [0, 1] is the fraction of edges
 /// changed (edges), of latent common causes dropped (omit_confounder, at least one) or of linear
 /// mechanisms with parents replaced (functional_form). Mechanisms follow the change:

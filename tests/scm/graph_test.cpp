@@ -92,5 +92,20 @@ TEST(Graph, CycleIsNamed) {
   EXPECT_TRUE(find_cycle({"A", "B"}, {{"A", "B"}}).empty());
 }
 
+TEST(Graph, StructuralHammingDistanceCountsAdditionsRemovalsAndReversalsOnce) {
+  const std::vector<Edge> truth = {{"A", "B"}, {"B", "C"}, {"A", "C"}, {"C", "D"}};
+  EXPECT_EQ(structural_hamming_distance(truth, truth), 0);
+  EXPECT_EQ(structural_hamming_distance(truth, {{"B", "A"}, {"B", "C"}, {"A", "C"}, {"C", "D"}}), 1);  // reversed
+  EXPECT_EQ(structural_hamming_distance(truth, {{"A", "B"}, {"B", "C"}, {"C", "D"}}), 1);              // removed
+  EXPECT_EQ(structural_hamming_distance(truth, {{"A", "B"}, {"B", "C"}, {"A", "C"}, {"C", "D"}, {"B", "D"}}),
+            1);                                                                                        // added
+  // One of each, in either direction; a variable dropped from one graph takes its edges along.
+  const std::vector<Edge> wrong = {{"B", "A"}, {"A", "C"}, {"C", "D"}, {"A", "D"}};
+  EXPECT_EQ(structural_hamming_distance(truth, wrong), 3);
+  EXPECT_EQ(structural_hamming_distance(wrong, truth), 3);
+  EXPECT_EQ(structural_hamming_distance(truth, {{"A", "B"}}), 3);
+  EXPECT_EQ(structural_hamming_distance({}, {}), 0);
+}
+
 }  // namespace
 }  // namespace cpo::scm

@@ -4,6 +4,7 @@
 #include <set>
 
 #include "core/error.hpp"
+#include "scm/graph.hpp"
 #include "scm/perturb.hpp"
 #include "scm/simulate.hpp"
 
@@ -51,6 +52,7 @@ TEST(PerturbEdges, ChangesExactlyTheRequestedFractionAndStaysAcyclic) {
       const auto expected = static_cast<std::size_t>(std::lround(magnitude * static_cast<double>(edges)));
       EXPECT_EQ(result.reversed.size() + result.removed.size() + result.added.size(), expected);
       EXPECT_EQ(changed_edges(scm.edges, result.scm.edges), expected);
+      EXPECT_EQ(structural_hamming_distance(scm.edges, result.scm.edges), static_cast<int>(expected));
       EXPECT_NO_THROW(validate_scm(result.scm));  // acyclic, mechanisms match the new parents
       Rng rng(seed);
       EXPECT_NO_THROW(sample(result.scm, 10, rng));
@@ -98,6 +100,11 @@ TEST(OmitConfounder, MarginalizesTheLatentCause) {
   EXPECT_NEAR(y.noise.sd, std::sqrt(4.25), 0.06);
   EXPECT_DOUBLE_EQ(y.coef(0), 1.0);
   EXPECT_NO_THROW(validate_scm(result.scm));
+}
+
+TEST(OmitConfounder, DropsLatentCommonCausesOnly) {
+  EXPECT_EQ(latent_common_causes(confounded()), std::vector<std::string>{"U"});
+  EXPECT_TRUE(latent_common_causes(dense_linear()).empty());  // observed causes are not omitted
 }
 
 TEST(OmitConfounder, NeedsALatentCommonCause) {
