@@ -144,6 +144,29 @@ Eigen::VectorXd kernel_regression(const Eigen::MatrixXd& points, const Eigen::Ve
   return estimate;
 }
 
+void check_cpo_scm(const scm::Scm& model, const EnvSpec& spec, bool learned, const std::string& file,
+                   const std::string& pointer) {
+  const std::string scm_file = "<scm of " + pointer + "/scm>";
+  const std::vector<std::string> actions = scm::require_role(model, scm::VariableRole::action, scm_file);
+  const std::string reward = scm::require_role(model, scm::VariableRole::reward, scm_file).front();
+  for (const Feature& feature : spec.action) {
+    const std::string& name = feature.scm_variable.empty() ? feature.name : feature.scm_variable;
+    const int index = scm::variable_index(model, name);
+    if (index < 0 || model.variables[static_cast<std::size_t>(index)].role != scm::VariableRole::action)
+      throw InputError(file, pointer + "/scm", "an SCM with an action variable '" + name + "' (the env's action)");
+  }
+  const std::set<std::string> downstream = scm::descendants(model, std::set<std::string>(actions.begin(), actions.end()));
+  if (!downstream.contains(reward) || std::find(actions.begin(), actions.end(), reward) != actions.end())
+    throw InputError(file, pointer + "/scm", "an SCM whose reward '" + reward + "' is caused by the action");
+  if (learned) return;
+  for (const std::string& name : downstream) {
+    if (std::find(actions.begin(), actions.end(), name) != actions.end()) continue;
+    const auto found = model.mechanisms.find(name);
+    if (found == model.mechanisms.end() || !scm::is_evaluable(found->second))
+      throw InputError(file, pointer + "/scm", "a mechanism for '" + name + "' (it lies between the action and the reward)");
+  }
+}
+
 CausalAdvantage::CausalAdvantage(const CausalAdvantageConfig& config, const Env& env, const std::string& file,
                                  const std::string& pointer)
     : config_(config), spec_(env.spec()), rng_(Rng::stream(config.seed, 0xca05a1)) {
@@ -156,33 +179,45 @@ CausalAdvantage::CausalAdvantage(const CausalAdvantageConfig& config, const Env&
     scm_.mechanisms.clear();  // nothing is known about the mechanisms until the first fit
     graph_ = scm_;
   }
-  const std::string scm_file = "<scm of " + pointer + "/scm>";
-  const std::vector<std::string> actions = scm::require_role(scm_, scm::VariableRole::action, scm_file);
-  reward_ = scm::require_role(scm_, scm::VariableRole::reward, scm_file).front();
-  for (const Feature& feature : spec_.action) {
-    const std::string& name = feature.scm_variable.empty() ? feature.name : feature.scm_variable;
-    const int index = scm::variable_index(scm_, name);
-    if (index < 0 || scm_.variables[static_cast<std::size_t>(index)].role != scm::VariableRole::action)
-      throw InputError(file, pointer + "/scm", "an SCM with an action variable '" + name + "' (the env's action)");
-    action_columns_.push_back(index);
-  }
+  check_cpo_scm(scm_, spec_, learned_, file, pointer);
+  const std::vector<std::string> actions = scm::variables_with_role(scm_, scm::VariableRole::action);
+  reward_ = scm::variables_with_role(scm_, scm::VariableRole::reward).front();
+  for (const Feature& feature : spec_.action)
+    action_columns_.push_back(scm::variable_index(scm_, feature.scm_variable.empty() ? feature.name : feature.scm_variable));
+  map_value_columns(env, file, pointer);
   const std::set<std::string> downstream = scm::descendants(scm_, std::set<std::string>(actions.begin(), actions.end()));
-  if (!downstream.contains(reward_) || std::find(actions.begin(), actions.end(), reward_) != actions.end())
-    throw InputError(file, pointer + "/scm", "an SCM whose reward '" + reward_ + "' is caused by the action");
   for (const std::string& name : downstream)
     if (std::find(actions.begin(), actions.end(), name) == actions.end()) downstream_.push_back(name);
   for (std::size_t v = 0; v < scm_.variables.size(); ++v) {
     if (downstream.contains(scm_.variables[v].name)) continue;
-    context_columns_.push_back(static_cast<int>(v));
+    if (value_columns_[v] < 0)
+      throw InputError(file, pointer + "/scm", "an SCM whose context variables the env reports ('" +
+                                                   scm_.variables[v].name + "' is not one of the env's SCM variables)");
+    context_columns_.push_back(value_columns_[v]);
     context_names_.push_back(scm_.variables[v].name);
   }
-  if (!learned_) {
-    for (const std::string& name : downstream) {
-      if (std::find(actions.begin(), actions.end(), name) != actions.end()) continue;
-      const auto found = scm_.mechanisms.find(name);
-      if (found == scm_.mechanisms.end() || !scm::is_evaluable(found->second))
-        throw InputError(file, pointer + "/scm", "a mechanism for '" + name + "' (it lies between the action and the reward)");
-    }
+}
+
+void CausalAdvantage::map_value_columns(const Env& env, const std::string& file, const std::string& pointer) {
+  // The env's scm_values() follow its ground-truth SCM's variables; an expert SCM may leave some
+  // out (an omitted confounder) or order them otherwise, so its variables are found by name.
+  value_columns_.clear();
+  const std::optional<json> truth = env.ground_truth_scm();
+  if (!truth) {
+    env_variables_ = static_cast<Eigen::Index>(scm_.variables.size());
+    for (std::size_t v = 0; v < scm_.variables.size(); ++v) value_columns_.push_back(static_cast<int>(v));
+    return;
+  }
+  const json& variables = truth->at("variables");
+  env_variables_ = static_cast<Eigen::Index>(variables.size());
+  for (const scm::Variable& variable : scm_.variables) {
+    int column = -1;
+    for (std::size_t c = 0; c < variables.size(); ++c)
+      if (variables[c].at("name").get<std::string>() == variable.name) column = static_cast<int>(c);
+    if (column < 0 && learned_)
+      throw InputError(file, pointer + "/scm", "a graph whose variables the env reports, to fit them from rollouts ('" +
+                                                   variable.name + "' is not one of the env's SCM variables)");
+    value_columns_.push_back(column);
   }
 }
 
@@ -217,7 +252,9 @@ int CausalAdvantage::noise_samples() const {
 void CausalAdvantage::refit(const Eigen::MatrixXd& scm_values) {
   scm::Table data;
   for (const scm::Variable& variable : graph_.variables) data.columns.push_back(variable.name);
-  data.values = scm_values;
+  data.values.resize(scm_values.rows(), static_cast<Eigen::Index>(value_columns_.size()));
+  for (std::size_t v = 0; v < value_columns_.size(); ++v)
+    data.values.col(static_cast<Eigen::Index>(v)) = scm_values.col(value_columns_[v]);
   scm::FitOptions options;
   options.seed = config_.seed + static_cast<std::uint64_t>(updates_);
   scm_ = scm::fit(graph_, data, options, "<rollout scm_values>").scm;
@@ -269,9 +306,10 @@ Eigen::VectorXd CausalAdvantage::policy_expectation(const RolloutBuffer& rollout
 }
 
 CausalTerms CausalAdvantage::causal_terms(const RolloutBuffer& rollout) {
-  if (rollout.scm_values.cols() != static_cast<Eigen::Index>(scm_.variables.size()))
-    throw InputError("<rollout>", "scm_values", "one column per SCM variable (" + std::to_string(scm_.variables.size()) +
-                                                    "), got " + std::to_string(rollout.scm_values.cols()));
+  if (rollout.scm_values.cols() != env_variables_)
+    throw InputError("<rollout>", "scm_values", "one column per SCM variable of the env (" +
+                                                    std::to_string(env_variables_) + "), got " +
+                                                    std::to_string(rollout.scm_values.cols()));
   if (learned_ && (!fitted_ || updates_ % config_.refit_every == 0)) refit(rollout.scm_values);
   ++updates_;
   const Eigen::MatrixXd actions = scm_actions(rollout.actions);

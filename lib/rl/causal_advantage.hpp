@@ -50,6 +50,12 @@ CausalAdvantageConfig parse_cpo_section(const json& resolved, const std::string&
 scm::Scm resolve_scm_source(const std::string& source, const Env& env, const std::string& file,
                             const std::string& pointer, bool& learned);
 
+/// InputError(file, pointer + "/scm", ...) unless CPO can use `scm` on an env with `spec`: an
+/// action variable for every action feature, a reward variable caused by the action and (unless
+/// its mechanisms are to be `learned`) an evaluable mechanism for every variable between them.
+void check_cpo_scm(const scm::Scm& scm, const EnvSpec& spec, bool learned, const std::string& file,
+                   const std::string& pointer);
+
 /// Parses an `observational` name ("kernel" | "policy"); InputError(file, pointer, ...) otherwise.
 ObservationalEstimator parse_observational(const std::string& name, const std::string& file,
                                            const std::string& pointer);
@@ -74,7 +80,9 @@ struct CausalTerms {
 class CausalAdvantage final : public AdvantageCorrection {
  public:
   /// Resolves the SCM source against `env` (ground truth, expert file, or the graph to learn)
-  /// and checks it: an action and a reward variable, an SCM variable for every action feature.
+  /// and checks it (check_cpo_scm). Its variables are read from the env's scm_values() by name
+  /// (the env's ground-truth SCM names the columns), so an expert SCM may omit variables (an
+  /// omitted confounder) as long as the env reports every one it reads.
   /// `file`/`pointer` locate config errors (InputError).
   CausalAdvantage(const CausalAdvantageConfig& config, const Env& env, const std::string& file = "<config>",
                   const std::string& pointer = "/cpo");
@@ -101,6 +109,8 @@ class CausalAdvantage final : public AdvantageCorrection {
   void load_state(const nn::TensorArchive& archive, const std::string& source) override;
 
  private:
+  /// value_columns_ and env_variables_ from the env's ground-truth SCM (the identity without one).
+  void map_value_columns(const Env& env, const std::string& file, const std::string& pointer);
   /// The action values the SCM sees for the rollout's actions (clipped to the spec's bounds).
   Eigen::MatrixXd scm_actions(const Eigen::MatrixXd& actions) const;
   Eigen::VectorXd interventional(const Eigen::MatrixXd& scm_values, const Eigen::MatrixXd& actions);
@@ -118,7 +128,9 @@ class CausalAdvantage final : public AdvantageCorrection {
   bool fitted_ = false;
   std::int64_t updates_ = 0;
   std::vector<int> action_columns_;   // SCM index of each action feature
-  std::vector<int> context_columns_;  // SCM indices of C
+  std::vector<int> value_columns_;    // per SCM variable, its column of the env's scm_values (-1: not reported)
+  Eigen::Index env_variables_ = 0;    // columns of the env's scm_values
+  std::vector<int> context_columns_;  // columns of C in the env's scm_values
   std::vector<std::string> context_names_;
   std::vector<std::string> downstream_;  // descendants of the action (the simulated variables)
   std::string reward_;

@@ -150,6 +150,71 @@ TEST(CausalAdvantage, PhiOnAProductScmMatchesAHandComputation) {
   EXPECT_NEAR(metrics[1].second, phi_sd, 1e-12);
 }
 
+/// `spec` written to a file of the test's temp dir, as the source expert:FILE.
+std::string expert_source(const nlohmann::json& spec, const std::string& name) {
+  const std::string path = ::testing::TempDir() + "/" + name + ".json";
+  write_json_atomic(path, spec);
+  return "expert:" + path;
+}
+
+TEST(CausalAdvantage, ExpertScmVariablesAreReadFromTheEnvByName) {
+  ProductWorld env;
+  CausalAdvantageConfig config;
+  config.lambda = 0.5;
+  config.observational = ObservationalEstimator::kernel;
+  const std::vector<double> c = {1.0, -1.0, 2.0, 0.5}, a = {0.5, 0.5, -0.5, 1.0};
+  const CausalTerms truth = CausalAdvantage(config, env).causal_terms(product_rollout(c, a));
+
+  // The same SCM with its variables in another order reads C from the env's first column still.
+  nlohmann::json reordered = ProductWorld::scm();
+  std::reverse(reordered["variables"].begin(), reordered["variables"].end());
+  config.scm = expert_source(reordered, "reordered");
+  const CausalTerms same = CausalAdvantage(config, env).causal_terms(product_rollout(c, a));
+  EXPECT_EQ(same.interventional, truth.interventional);
+
+  // An SCM that leaves C out (as an omitted confounder is left out) has no context to read.
+  nlohmann::json without_c = {
+      {"name", "without_c"},
+      {"variables", {ProductWorld::scm()["variables"][1], ProductWorld::scm()["variables"][2]}},
+      {"edges", json::array({json::array({"A", "R"})})},
+      {"mechanisms", {{"R", {{"type", "linear"}, {"coef", {{"A", 2.0}}}, {"intercept", 0.0}}}}}};
+  config.scm = expert_source(without_c, "without_c");
+  CausalAdvantage omitted(config, env);
+  EXPECT_TRUE(omitted.context_variables().empty());
+  const CausalTerms terms = omitted.causal_terms(product_rollout(c, a));
+  for (int r = 0; r < 4; ++r) EXPECT_NEAR(terms.interventional(r), 2.0 * a[static_cast<std::size_t>(r)], 1e-12);
+
+  // A context variable the env does not report cannot be read.
+  nlohmann::json invented = ProductWorld::scm();
+  invented["variables"].push_back({{"name", "U"}, {"kind", "continuous"}, {"role", "latent"}});
+  invented["edges"].push_back(json::array({"U", "C"}));
+  invented["mechanisms"]["C"]["coef"] = {{"U", 1.0}};
+  config.scm = expert_source(invented, "invented");
+  try {
+    CausalAdvantage correction(config, env, "cfg.json");
+    FAIL() << "expected an InputError";
+  } catch (const InputError& error) {
+    EXPECT_EQ(error.location(), "/cpo/scm");
+    EXPECT_NE(std::string(error.what()).find("'U'"), std::string::npos) << error.what();
+  }
+}
+
+TEST(CausalAdvantage, CheckCpoScmNeedsTheRewardCausedByTheAction) {
+  ProductWorld env;
+  EXPECT_NO_THROW(check_cpo_scm(scm::load_scm(ProductWorld::scm()), env.spec(), false, "f.json", "/cpo"));
+  nlohmann::json cut = ProductWorld::scm();
+  cut["edges"] = json::array({json::array({"C", "A"}), json::array({"C", "R"})});
+  cut["mechanisms"]["R"] = {{"type", "linear"}, {"coef", {{"C", 1.0}}}, {"intercept", 0.0}};
+  try {
+    check_cpo_scm(scm::load_scm(cut), env.spec(), false, "f.json", "/cpo");
+    FAIL() << "expected an InputError";
+  } catch (const InputError& error) {
+    EXPECT_EQ(error.file(), "f.json");
+    EXPECT_EQ(error.location(), "/cpo/scm");
+    EXPECT_NE(std::string(error.what()).find("caused by the action"), std::string::npos) << error.what();
+  }
+}
+
 TEST(CausalAdvantage, KernelRegressionOfDiscreteActionsAveragesTheSameAction) {
   const Eigen::MatrixXd actions = (Eigen::MatrixXd(4, 1) << 0, 1, 0, 1).finished();
   const Eigen::VectorXd outcomes = (Eigen::VectorXd(4) << 1.0, 2.0, 3.0, 6.0).finished();
