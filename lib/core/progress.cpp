@@ -74,7 +74,8 @@ void Progress::finish() {
 void Progress::draw(Clock::time_point now) {
   const double elapsed_s = std::chrono::duration<double>(now - start_).count();
   const double steps_per_s = elapsed_s > 0 ? static_cast<double>(steps_ - def_.start_steps) / elapsed_s : 0.0;
-  const std::string line = format_progress_line(steps_, def_.total_steps, steps_per_s, metric_, def_.metric_name);
+  const std::string counts = format_progress_line(steps_, def_.total_steps, steps_per_s, metric_, def_.metric_name);
+  const std::string line = label_.empty() ? counts : label_ + "  " + counts;
   // Blank out what is left of a longer previous line.
   const std::size_t padding = last_width_ > line.size() ? last_width_ - line.size() : 0;
   std::fprintf(def_.out, "\r%s%*s", line.c_str(), static_cast<int>(padding), "");

@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <optional>
 #include <string>
+#include <utility>
 
 namespace cpo {
 
@@ -48,6 +49,9 @@ class Progress {
   /// Draws the final state and ends the line with a newline (once; no-op when never drawn).
   void finish();
 
+  /// Text drawn before the counts from the next redraw on (e.g. which of many runs is going).
+  void set_label(std::string label) { label_ = std::move(label); }
+
   bool enabled() const { return enabled_; }
 
  private:
@@ -62,6 +66,7 @@ class Progress {
   Clock::time_point last_update_;
   std::int64_t steps_ = 0;
   std::optional<double> metric_;
+  std::string label_;
   std::size_t last_width_ = 0;
 };
 

@@ -68,7 +68,10 @@ TrainingRunResult train_loop(const RunDir& run, PpoTrainer& trainer, const Train
   const std::int64_t start_steps = trainer.global_step();
   const std::int64_t total_steps = config.num_iterations() * config.batch_size();
   MetricsWriter metrics(run.metrics_csv());
-  Progress progress(ProgressDef{.total_steps = total_steps, .start_steps = start_steps, .metric_name = "return"});
+  Progress progress(ProgressDef{.total_steps = total_steps,
+                                .start_steps = start_steps,
+                                .metric_name = "return",
+                                .enabled = options.on_iteration ? std::optional<bool>(false) : std::nullopt});
   const auto started = std::chrono::steady_clock::now();
   std::int64_t last_checkpoint = start_steps;
   std::optional<double> last_return;
@@ -87,6 +90,12 @@ TrainingRunResult train_loop(const RunDir& run, PpoTrainer& trainer, const Train
     const double episodic_return = metric(result.last_metrics, "charts/episodic_return");
     if (!std::isnan(episodic_return)) last_return = episodic_return;
     progress.update(trainer.global_step(), last_return);
+    if (options.on_iteration) {
+      const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+      const std::int64_t done = trainer.global_step() - start_steps;
+      options.on_iteration({start_steps, trainer.global_step(), total_steps,
+                            elapsed > 0 ? static_cast<double>(done) / elapsed : 0.0});
+    }
     const std::int64_t every = config.train.checkpoint_every;
     const bool stopping = options.stop_after_steps > 0 && trainer.global_step() >= options.stop_after_steps;
     if (trainer.finished() || stopping || (every > 0 && trainer.global_step() / every > last_checkpoint / every)) {

@@ -15,6 +15,14 @@
 
 namespace cpo::rl {
 
+/// Where a run is, after one of its iterations (for a caller's own progress display).
+struct TrainingProgress {
+  std::int64_t start_step = 0;     ///< the step this process started (or resumed) at
+  std::int64_t global_step = 0;    ///< env steps done
+  std::int64_t total_steps = 0;    ///< env steps at completion
+  double steps_per_second = 0.0;   ///< this process's rate so far
+};
+
 struct TrainingRunOptions {
   int threads = 1;
   /// Stop with a checkpoint once this many env steps are done (0: run to /train/total_steps);
@@ -25,6 +33,9 @@ struct TrainingRunOptions {
   const ConfigSchema* schema = &ppo_experiment_schema();
   /// Builds the advantage hook for the run's config (unset: plain PPO).
   std::function<std::shared_ptr<AdvantageCorrection>(const ExperimentConfig&)> make_correction;
+  /// Called after every iteration. When set, the run draws no progress line of its own: the
+  /// caller shows progress (an experiment of many runs shows one line for all of them).
+  std::function<void(const TrainingProgress&)> on_iteration;
 };
 
 /// Thresholds of the health checks every training iteration runs (docs/core.md "Training

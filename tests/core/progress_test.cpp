@@ -66,6 +66,20 @@ TEST(Progress, ShorterLinesBlankOutTheRestOfTheLongerOne) {
   EXPECT_EQ(text.size() - second - 1, first_length) << "the redraw covers the previous line";
 }
 
+TEST(Progress, ALabelIsDrawnBeforeTheCounts) {
+  std::FILE* out = std::tmpfile();
+  ASSERT_NE(out, nullptr);
+  const auto t0 = Progress::Clock::now();
+  {
+    Progress progress(ProgressDef{.total_steps = 100, .out = out, .enabled = true});
+    progress.set_label("run 2/4 none/seed-1");
+    progress.update(50, std::nullopt, t0 + std::chrono::seconds(1));
+  }
+  const std::string text = contents(out);
+  std::fclose(out);
+  EXPECT_EQ(text.substr(0, text.find("  50/100")), "\rrun 2/4 none/seed-1") << text;
+}
+
 TEST(Progress, SilentWhenNotATerminal) {
   std::FILE* out = std::tmpfile();
   ASSERT_NE(out, nullptr);

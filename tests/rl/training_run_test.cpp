@@ -3,6 +3,7 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <vector>
 
 #include "../core/temp_dir.hpp"
 #include "line_world.hpp"
@@ -78,6 +79,24 @@ TEST(TrainingRun, AHealthyRunHasNoWarnings) {
   const TrainingRunResult result = start_training(resolved(line_world_user()), "test.json", dir.path() / "run", {});
   EXPECT_TRUE(result.warnings.empty());
   EXPECT_TRUE(training_result_to_json(result).at("healthy").get<bool>());
+}
+
+TEST(TrainingRun, ReportsEveryIterationToTheCallerFromWhereItStarted) {
+  const test::TempDir dir;
+  std::vector<TrainingProgress> seen;
+  TrainingRunOptions options;
+  options.stop_after_steps = 256;
+  options.on_iteration = [&](const TrainingProgress& progress) { seen.push_back(progress); };
+  start_training(resolved(line_world_user()), "test.json", dir.path() / "run", options);
+  options.stop_after_steps = 0;
+  resume_training(dir.path() / "run", options);
+  ASSERT_EQ(seen.size(), 4u);  // 4 iterations of 128 steps: two before the stop, two after
+  for (std::size_t k = 0; k < seen.size(); ++k) {
+    EXPECT_EQ(seen[k].global_step, 128 * static_cast<std::int64_t>(k + 1));
+    EXPECT_EQ(seen[k].start_step, k < 2 ? 0 : 256);
+    EXPECT_EQ(seen[k].total_steps, 512);
+    EXPECT_GT(seen[k].steps_per_second, 0.0);
+  }
 }
 
 TEST(TrainingRun, HealthChecksWarnOnACollapsedPolicyAndAnExplodingKl) {
