@@ -28,40 +28,8 @@ const std::array<MetricColumn, 9> kColumns{{
 /// Metrics every document must have (the others are used where present).
 bool required(const std::string& key) { return key != "cfs"; }
 
-const MetricColumn& column(const std::string& key) {
-  for (const MetricColumn& c : kColumns)
-    if (c.key == key) return c;
-  throw std::logic_error("comparison: unknown metric " + key);
-}
-
 /// A finite number, or JSON null (a statistic the data do not define).
 json number(double value) { return std::isfinite(value) ? json(value) : json(nullptr); }
-
-std::string format_value(double value, const MetricColumn& c) {
-  if (!std::isfinite(value)) return "n/a";
-  char text[64];
-  std::snprintf(text, sizeof text, "%.*f", c.decimals, c.percent ? 100.0 * value : value);
-  return text;
-}
-
-/// "9.12 ± 0.20 [8.87, 9.37]" (percentages with a trailing %).
-std::string format_summary(const Summary& s, const MetricColumn& c, bool with_ci) {
-  std::string text = format_value(s.mean, c) + " ± " + format_value(s.sd, c);
-  if (with_ci) text += " [" + format_value(s.ci95[0], c) + ", " + format_value(s.ci95[1], c) + "]";
-  if (c.percent) text += " %";
-  return text;
-}
-
-std::string format_p(double p) {
-  if (!std::isfinite(p)) return "n/a";
-  char text[32];
-  if (p < 1e-4) {
-    std::snprintf(text, sizeof text, "%.1e", p);
-  } else {
-    std::snprintf(text, sizeof text, "%.4f", p);
-  }
-  return text;
-}
 
 std::string format_plain(double value, int decimals) {
   if (!std::isfinite(value)) return std::isnan(value) ? "n/a" : (value > 0 ? "inf" : "-inf");
@@ -96,6 +64,37 @@ std::string test_name(const std::string& method, const std::string& baseline) { 
 }  // namespace
 
 std::span<const MetricColumn> metric_columns() { return kColumns; }
+
+const MetricColumn& metric_column(const std::string& key) {
+  for (const MetricColumn& c : kColumns)
+    if (c.key == key) return c;
+  throw std::logic_error("comparison: unknown metric " + key);
+}
+
+std::string format_value(double value, const MetricColumn& c) {
+  if (!std::isfinite(value)) return "n/a";
+  char text[64];
+  std::snprintf(text, sizeof text, "%.*f", c.decimals, c.percent ? 100.0 * value : value);
+  return text;
+}
+
+std::string format_summary(const Summary& s, const MetricColumn& c, bool with_ci) {
+  std::string text = format_value(s.mean, c) + " ± " + format_value(s.sd, c);
+  if (with_ci) text += " [" + format_value(s.ci95[0], c) + ", " + format_value(s.ci95[1], c) + "]";
+  if (c.percent) text += " %";
+  return text;
+}
+
+std::string format_p(double p) {
+  if (!std::isfinite(p)) return "n/a";
+  char text[32];
+  if (p < 1e-4) {
+    std::snprintf(text, sizeof text, "%.1e", p);
+  } else {
+    std::snprintf(text, sizeof text, "%.4f", p);
+  }
+  return text;
+}
 
 namespace {
 /// The number at `pointer` (finite), checked against [min, max]; nullopt when absent and optional.
@@ -333,7 +332,7 @@ struct MarkdownLayout {
 std::string condition_table(const Comparison& comparison, const MarkdownLayout& layout) {
   std::string out = "Per condition: mean ± sd [95% CI of the mean] over the runs (n per method below).\n\n";
   out += "| method | condition | n |";
-  for (const std::string& m : layout.condition_metrics) add_cell(out, column(m).label);
+  for (const std::string& m : layout.condition_metrics) add_cell(out, metric_column(m).label);
   out += "\n|---|---|---|";
   for (std::size_t i = 0; i < layout.condition_metrics.size(); ++i) out += "---|";
   out += "\n";
@@ -350,7 +349,7 @@ std::string condition_table(const Comparison& comparison, const MarkdownLayout& 
         }
         // A metric some runs do not define (return kept of a run whose reference return is not
         // positive) says over how many runs it was taken.
-        std::string text = format_summary(cell->summary, column(m), true);
+        std::string text = format_summary(cell->summary, metric_column(m), true);
         if (cell->summary.n != first->summary.n) text += " (n = " + std::to_string(cell->summary.n) + ")";
         add_cell(out, text);
       }
@@ -376,7 +375,7 @@ std::string paper_condition_rows(const Comparison& comparison, const MarkdownLay
           Summary s;
           s.mean = p->at("mean").get<double>();
           s.sd = p->contains("sd") ? p->at("sd").get<double>() : kUndefinedStatistic;
-          add_cell(row, format_summary(s, column(m), false));
+          add_cell(row, format_summary(s, metric_column(m), false));
         }
       }
       if (any) out += row + "\n";
@@ -396,14 +395,14 @@ std::string across_table(const Comparison& comparison, const MarkdownLayout& lay
     const Cell* cell = comparison.find(method, kAcrossGroup, "stability");
     if (cell != nullptr)
       out += "| " + method + " | " + std::to_string(cell->summary.n) + " | " +
-             format_summary(cell->summary, column("stability"), true) + " |\n";
+             format_summary(cell->summary, metric_column("stability"), true) + " |\n";
   }
   if (!paper.is_null()) {
     for (const std::string& method : comparison.methods) {
       const json* p = paper_cell(paper, method, kAcrossGroup, "stability");
       if (p != nullptr)
         out += "| " + method + " (" + layout.paper_label + ") | | " +
-               format_value(p->at("mean").get<double>(), column("stability")) + " |\n";
+               format_value(p->at("mean").get<double>(), metric_column("stability")) + " |\n";
     }
   }
   return out;
@@ -416,7 +415,7 @@ std::string test_table(const Comparison& comparison, const std::string& method) 
   out += "| condition | metric | difference [95% CI] | t | df | p | d |\n|---|---|---|---|---|---|---|\n";
   for (const MetricTest& test : comparison.tests) {
     if (test.method != method) continue;
-    const MetricColumn& c = column(test.metric);
+    const MetricColumn& c = metric_column(test.metric);
     const WelchResult& w = test.welch;
     std::string difference =
         format_value(w.mean_difference, c) + " [" + format_value(w.ci95[0], c) + ", " + format_value(w.ci95[1], c) + "]";
@@ -490,6 +489,12 @@ std::string comparison_csv(const Comparison& comparison, const json& paper) {
 }
 
 void validate_paper_numbers(const json& paper, const std::string& file) {
+  std::vector<std::string> known;
+  for (const MetricColumn& c : kColumns) known.push_back(c.key);
+  validate_paper_numbers(paper, file, known);
+}
+
+void validate_paper_numbers(const json& paper, const std::string& file, const std::vector<std::string>& metrics) {
   if (!paper.is_object()) json_detail::throw_mismatch(file, "", "an object {\"label\", \"methods\", ...}", paper);
   reject_unknown_keys(paper, "", {"label", "source", "notes", "methods"}, file);
   const json* label = json_detail::find(paper, "/label");
@@ -505,16 +510,14 @@ void validate_paper_numbers(const json& paper, const std::string& file) {
   const json* methods = json_detail::find(paper, "/methods");
   if (methods == nullptr || !methods->is_object())
     throw InputError(file, "/methods", "an object {method: {condition: {metric: {\"mean\", \"sd\"}}}}");
-  std::vector<std::string> known;
-  for (const MetricColumn& c : kColumns) known.push_back(c.key);
   for (const auto& [method, groups] : methods->items()) {
     const std::string mp = json_pointer_join("/methods", method);
     if (!groups.is_object()) json_detail::throw_mismatch(file, mp, "an object {condition: {metric: ...}}", groups);
-    for (const auto& [group, metrics] : groups.items()) {
+    for (const auto& [group, values] : groups.items()) {
       const std::string gp = json_pointer_join(mp, group);
-      if (!metrics.is_object()) json_detail::throw_mismatch(file, gp, "an object {metric: {\"mean\", \"sd\"}}", metrics);
-      reject_unknown_keys(metrics, gp, known, file);
-      for (const auto& [metric, v] : metrics.items()) {
+      if (!values.is_object()) json_detail::throw_mismatch(file, gp, "an object {metric: {\"mean\", \"sd\"}}", values);
+      reject_unknown_keys(values, gp, metrics, file);
+      for (const auto& [metric, v] : values.items()) {
         const std::string vp = json_pointer_join(gp, metric);
         if (!v.is_object()) json_detail::throw_mismatch(file, vp, "an object {\"mean\": x, \"sd\": y}", v);
         reject_unknown_keys(v, vp, {"mean", "sd"}, file);

@@ -50,6 +50,16 @@ struct MetricColumn {
 /// the reference condition itself) and, in the "across" group, stability (the sample sd of a
 /// run's returns over all its conditions).
 std::span<const MetricColumn> metric_columns();
+/// The column of `key` (std::logic_error for a key that is not one).
+const MetricColumn& metric_column(const std::string& key);
+
+/// "9.12 ± 0.20 [8.87, 9.37]" as the tables print a summary of `column` (without the interval
+/// unless `with_ci`; percentages × 100 with a trailing %; "n/a" for what is undefined).
+std::string format_summary(const Summary& summary, const MetricColumn& column, bool with_ci);
+/// One value of `column` as the tables print it ("n/a" when undefined).
+std::string format_value(double value, const MetricColumn& column);
+/// A p-value as the tables print it: 4 decimals, or 1 significant digit below 1e-4.
+std::string format_p(double p);
 
 struct ComparisonOptions {
   std::string baseline;                        ///< the method tests compare against ("": the first)
@@ -112,8 +122,10 @@ std::string comparison_markdown(const Comparison& comparison, const json& paper 
 std::string comparison_csv(const Comparison& comparison, const json& paper = nullptr);
 
 /// Checks the paper-numbers document (configs/paper/*.json): {"label": "...", "methods":
-/// {m: {group: {metric: {"mean": x, "sd": y}}}}} with optional "source" and "notes"; InputError
-/// (naming `file`) otherwise.
+/// {m: {group: {metric: {"mean": x, "sd": y}}}}} with optional "source" and "notes", every metric
+/// one of `metrics` (the keys of metric_columns() in the first form); InputError (naming `file`)
+/// otherwise.
 void validate_paper_numbers(const json& paper, const std::string& file);
+void validate_paper_numbers(const json& paper, const std::string& file, const std::vector<std::string>& metrics);
 
 }  // namespace cpo::eval
