@@ -26,10 +26,26 @@ std::string quoted(const std::string& text) {
   return out + "'";
 }
 
+/// The start of every script: a PNG of `width` x `height` px from a CSV with a header line,
+/// 'nan' cells missing.
+std::string script_start(const std::filesystem::path& png, std::size_t width, std::size_t height) {
+  return "set terminal pngcairo size " + std::to_string(width) + "," + std::to_string(height) +
+         " noenhanced\n"
+         "set output " + quoted(png.string()) + "\n"
+         "set datafile separator ','\n"
+         "set datafile columnheaders\n"
+         "set datafile missing 'nan'\n"
+         "set grid\n";
+}
+
 /// Runs `script` with gnuplot from a temp file next to `png` (removed afterwards); false, with
-/// gnuplot's stderr in `error`, when it fails or draws nothing.
-bool run_gnuplot(const std::filesystem::path& gnuplot, const std::string& script, const std::filesystem::path& png,
-                 std::string& error) {
+/// gnuplot's stderr in `error`, when gnuplot is missing, fails or draws nothing.
+bool run_gnuplot(const std::string& script, const std::filesystem::path& png, std::string& error) {
+  const std::filesystem::path gnuplot = find_gnuplot();
+  if (gnuplot.empty()) {
+    error = "gnuplot is not installed (apt-get install gnuplot-nox)";
+    return false;
+  }
   const std::filesystem::path script_path = png.string() + ".gp";
   const std::filesystem::path log_path = png.string() + ".log";
   write_file_atomic(script_path, script);
@@ -83,11 +99,6 @@ std::filesystem::path find_gnuplot() {
 
 bool plot_metrics(const std::filesystem::path& metrics_csv, const std::filesystem::path& png,
                   const std::vector<std::string>& columns, const std::string& title, std::string& error) {
-  const std::filesystem::path gnuplot = find_gnuplot();
-  if (gnuplot.empty()) {
-    error = "gnuplot is not installed (apt-get install gnuplot-nox)";
-    return false;
-  }
   // Columns are addressed by number: gnuplot connects lines across 'missing' (nan) cells only
   // for plain column numbers, and iterations without a finished episode log nan.
   std::vector<std::string> header;
@@ -105,32 +116,21 @@ bool plot_metrics(const std::filesystem::path& metrics_csv, const std::filesyste
       return false;
     }
   }
-  std::string script =
-      "set terminal pngcairo size 900,500 noenhanced\n"
-      "set output " + quoted(png.string()) + "\n"
-      "set datafile separator ','\n"
-      "set datafile columnheaders\n"
-      "set datafile missing 'nan'\n"
-      "set title " + quoted(title) + "\n"
-      "set xlabel 'env steps'\n"
-      "set grid\n"
-      "set key bottom right\n"
-      "plot";
+  std::string script = script_start(png, 900, 500) +
+                       "set title " + quoted(title) + "\n"
+                       "set xlabel 'env steps'\n"
+                       "set key bottom right\n"
+                       "plot";
   for (std::size_t k = 0; k < columns.size(); ++k) {
     script += std::string(k == 0 ? " " : ", ") + quoted(metrics_csv.string()) + " using 1:" + std::to_string(numbers[k]) +
               " with lines linewidth 2 title " + quoted(columns[k]);
   }
   script += "\n";
-  return run_gnuplot(gnuplot, script, png, error);
+  return run_gnuplot(script, png, error);
 }
 
 bool plot_bands(const std::filesystem::path& csv, const std::filesystem::path& png, const std::string& title,
                 const std::string& xlabel, const std::vector<BandPanel>& panels, std::string& error) {
-  const std::filesystem::path gnuplot = find_gnuplot();
-  if (gnuplot.empty()) {
-    error = "gnuplot is not installed (apt-get install gnuplot-nox)";
-    return false;
-  }
   std::vector<std::string> header;
   try {
     const std::string text = read_file(csv);
@@ -140,15 +140,9 @@ bool plot_bands(const std::filesystem::path& csv, const std::filesystem::path& p
     error = bad.what();
     return false;
   }
-  std::string script = "set terminal pngcairo size " + std::to_string(600 * std::max<std::size_t>(panels.size(), 1)) +
-                       ",450 noenhanced\n"
-                       "set output " + quoted(png.string()) + "\n"
-                       "set datafile separator ','\n"
-                       "set datafile columnheaders\n"
-                       "set datafile missing 'nan'\n"
+  std::string script = script_start(png, 600 * std::max<std::size_t>(panels.size(), 1), 450) +
                        "set multiplot layout 1," + std::to_string(panels.size()) + " title " + quoted(title) + "\n"
                        "set xlabel " + quoted(xlabel) + "\n"
-                       "set grid\n"
                        "set key bottom left\n"
                        "set style fill transparent solid 0.15 noborder\n";
   for (const BandPanel& panel : panels) {
@@ -173,7 +167,7 @@ bool plot_bands(const std::filesystem::path& csv, const std::filesystem::path& p
     script += "\n";
   }
   script += "unset multiplot\n";
-  return run_gnuplot(gnuplot, script, png, error);
+  return run_gnuplot(script, png, error);
 }
 
 }  // namespace cpo::eval

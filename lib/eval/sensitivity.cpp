@@ -502,6 +502,14 @@ std::string paper_text(const json* value, const MetricColumn& column) {
   return format_summary(s, column, false);
 }
 
+/// The cells every table row has: return, CFS, failure rate and its increase over none.
+void add_measures(std::string& out, const SensitivityRow& row, const SensitivityCell& cell) {
+  add_cell(out, summary_text(cell.returns, metric_column("return"), true));
+  add_cell(out, summary_text(cell.cfs, metric_column("cfs"), true));
+  add_cell(out, summary_text(cell.failure_rate, kFailureRate, true));
+  add_cell(out, row.error.kind ? format_value(cell.failure_rate_increase, kFailureRateIncrease) + " %" : "baseline");
+}
+
 std::string main_table(const SensitivityTable& table) {
   const SensitivityDesign& design = table.design;
   std::string out = "## " + design.condition + " (the training condition)\n\n"
@@ -512,10 +520,7 @@ std::string main_table(const SensitivityTable& table) {
     out += "| " + row.error.label() + " |";
     add_cell(out, row.error.description());
     add_cell(out, std::to_string(row.runs));
-    add_cell(out, summary_text(cell.returns, metric_column("return"), true));
-    add_cell(out, summary_text(cell.cfs, metric_column("cfs"), true));
-    add_cell(out, summary_text(cell.failure_rate, kFailureRate, true));
-    add_cell(out, row.error.kind ? format_value(cell.failure_rate_increase, kFailureRateIncrease) + " %" : "baseline");
+    add_measures(out, row, cell);
     add_cell(out, std::to_string(row.identified_runs) + "/" + std::to_string(row.runs) + " (" +
                       per_action(row.identified_per_action, row.runs) + ")");
     add_cell(out, summary_text(row.shd, kShd, false));
@@ -551,10 +556,7 @@ std::string shift_table(const SensitivityTable& table) {
       const SensitivityCell& cell = row.cells[c];
       out += "| " + row.error.label() + " | " + cell.condition + " |";
       add_cell(out, std::to_string(cell.returns.n));
-      add_cell(out, summary_text(cell.returns, metric_column("return"), true));
-      add_cell(out, summary_text(cell.cfs, metric_column("cfs"), true));
-      add_cell(out, summary_text(cell.failure_rate, kFailureRate, true));
-      add_cell(out, row.error.kind ? format_value(cell.failure_rate_increase, kFailureRateIncrease) + " %" : "baseline");
+      add_measures(out, row, cell);
       add_cell(out, summary_text(cell.return_kept, metric_column("return_kept"), true));
       out += "\n";
     }
