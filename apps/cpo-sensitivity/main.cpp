@@ -22,6 +22,8 @@ int main(int argc, char** argv) {
       "  cpo-sensitivity --config configs/driving_cpo.json --magnitudes 0,0.1,0.2,0.3,0.4,0.5 --jobs 2 --out runs/sens"};
   cpo::CommonOptions common;
   cpo::add_common_options(app, common, &cpo::rl::ppo_experiment_schema());
+  cpo::describe_seed_default(app, "the config's /train/seed, " + std::to_string(cpo::kDefaultSeed) +
+                                      " unless it sets one: the first of --seeds");
   app.get_option("--config")->required();
   cpo::eval::SensitivityOptions options;
   std::vector<std::string> errors;

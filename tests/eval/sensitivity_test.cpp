@@ -316,15 +316,8 @@ TEST(SensitivityTable, AMissingEvaluationNamesTheRun) {
 
 // ---- the experiment on a tiny env -------------------------------------------------------------
 
-void register_crossing_world() {
-  static const bool registered = rl::register_env(
-      "crossing_world", [](const nlohmann::json&) { return std::make_unique<CrossingWorld>(); },
-      "test: a car and a pedestrian in fog, with a ground-truth SCM");
-  (void)registered;
-}
-
 json crossing_user() {
-  register_crossing_world();
+  explain::testing::register_crossing_world();
   return {{"env", {{"name", "crossing_world"}}},
           {"train", {{"total_steps", 256}, {"num_envs", 2}, {"seed", 1}, {"checkpoint_every", 64}}},
           {"ppo", {{"num_steps", 32}, {"num_minibatches", 2}, {"update_epochs", 2}, {"learning_rate", 3e-3}}},
