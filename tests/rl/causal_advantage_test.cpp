@@ -7,6 +7,7 @@
 #include <memory>
 #include <numbers>
 
+#include "metrics_rows.hpp"
 #include "core/error.hpp"
 #include "nn/layers.hpp"
 #include "rl/causal_advantage.hpp"
@@ -14,6 +15,9 @@
 
 namespace cpo::rl {
 namespace {
+
+using testing::expect_same_rows;
+using testing::without_timing;
 
 /// A one-step-context env whose SCM is R = A × C: the context C is drawn at every step, the
 /// best action is sign(C). Observation [C]; the reference controller is A = C.
@@ -293,11 +297,6 @@ ExperimentConfig product_config() {
                {"ppo", {{"num_steps", 32}, {"num_minibatches", 2}, {"update_epochs", 2}, {"learning_rate", 3e-3}}},
                {"policy", {{"hidden", {8}}}}};
   return parse_experiment(ppo_experiment_schema().resolve(user, "test.json"), "test.json");
-}
-
-MetricsRow without_timing(MetricsRow row) {
-  std::erase_if(row, [](const auto& entry) { return entry.first == "charts/sps" || entry.first == "causal/seconds"; });
-  return row;
 }
 
 TEST(CausalAdvantage, LambdaZeroIsPpoBitForBit) {

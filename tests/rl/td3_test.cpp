@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 
+#include "metrics_rows.hpp"
 #include "../core/temp_dir.hpp"
 #include "line_world.hpp"
 #include "td3_checks.hpp"
@@ -14,6 +15,9 @@
 
 namespace cpo::rl {
 namespace {
+
+using testing::expect_same_rows;
+using testing::without_timing;
 
 using testing::actor_gradient_error;
 using testing::values;
@@ -29,23 +33,6 @@ json td3_user(std::uint64_t seed = 5) {
 
 ExperimentConfig parse(const json& user) {
   return parse_experiment(ppo_experiment_schema().resolve(user, "td3.json"), "td3.json");
-}
-
-MetricsRow without_timing(MetricsRow row) {
-  std::erase_if(row, [](const auto& entry) { return entry.first == "charts/sps"; });
-  return row;
-}
-
-void expect_same_rows(const MetricsRow& a, const MetricsRow& b) {
-  ASSERT_EQ(a.size(), b.size());
-  for (std::size_t k = 0; k < a.size(); ++k) {
-    EXPECT_EQ(a[k].first, b[k].first);
-    if (std::isnan(a[k].second)) {
-      EXPECT_TRUE(std::isnan(b[k].second)) << a[k].first;
-    } else {
-      EXPECT_EQ(a[k].second, b[k].second) << a[k].first;  // bit-identical
-    }
-  }
 }
 
 double value_of(const MetricsRow& row, const std::string& key) {

@@ -3,12 +3,16 @@
 #include <cmath>
 #include <filesystem>
 
+#include "metrics_rows.hpp"
 #include "line_world.hpp"
 #include "nn/archive.hpp"
 #include "rl/ppo.hpp"
 
 namespace cpo::rl {
 namespace {
+
+using testing::expect_same_rows;
+using testing::without_timing;
 
 ExperimentConfig line_world_config(const std::string& env, const std::string& policy_type, std::uint64_t seed = 5) {
   testing::register_line_world();
@@ -18,24 +22,6 @@ ExperimentConfig line_world_config(const std::string& env, const std::string& po
                         {"norm_reward", true}, {"learning_rate", 3e-3}}},
                {"policy", {{"type", policy_type}, {"hidden", {16}}, {"gru_units", 8}, {"gru_layers", 2}, {"seq_len", 8}}}};
   return parse_experiment(ppo_experiment_schema().resolve(user, "test.json"), "test.json");
-}
-
-/// The row without its one wall-clock column.
-MetricsRow without_timing(MetricsRow row) {
-  std::erase_if(row, [](const auto& entry) { return entry.first == "charts/sps"; });
-  return row;
-}
-
-void expect_same_rows(const MetricsRow& a, const MetricsRow& b) {
-  ASSERT_EQ(a.size(), b.size());
-  for (std::size_t k = 0; k < a.size(); ++k) {
-    EXPECT_EQ(a[k].first, b[k].first);
-    if (std::isnan(a[k].second)) {
-      EXPECT_TRUE(std::isnan(b[k].second)) << a[k].first;
-    } else {
-      EXPECT_EQ(a[k].second, b[k].second) << a[k].first;  // bit-identical, not approximately
-    }
-  }
 }
 
 MetricsRow run_all(PpoTrainer& trainer) {
