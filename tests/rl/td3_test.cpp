@@ -7,6 +7,7 @@
 
 #include "../core/temp_dir.hpp"
 #include "line_world.hpp"
+#include "metrics_rows.hpp"
 #include "td3_checks.hpp"
 #include "nn/archive.hpp"
 #include "rl/trained_policy.hpp"
@@ -31,22 +32,8 @@ ExperimentConfig parse(const json& user) {
   return parse_experiment(ppo_experiment_schema().resolve(user, "td3.json"), "td3.json");
 }
 
-MetricsRow without_timing(MetricsRow row) {
-  std::erase_if(row, [](const auto& entry) { return entry.first == "charts/sps"; });
-  return row;
-}
-
-void expect_same_rows(const MetricsRow& a, const MetricsRow& b) {
-  ASSERT_EQ(a.size(), b.size());
-  for (std::size_t k = 0; k < a.size(); ++k) {
-    EXPECT_EQ(a[k].first, b[k].first);
-    if (std::isnan(a[k].second)) {
-      EXPECT_TRUE(std::isnan(b[k].second)) << a[k].first;
-    } else {
-      EXPECT_EQ(a[k].second, b[k].second) << a[k].first;  // bit-identical
-    }
-  }
-}
+using testing::expect_same_rows;
+using testing::without_timing;
 
 double value_of(const MetricsRow& row, const std::string& key) {
   for (const auto& [name, value] : row) {

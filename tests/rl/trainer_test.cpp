@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include "line_world.hpp"
+#include "metrics_rows.hpp"
 #include "nn/archive.hpp"
 #include "rl/ppo.hpp"
 
@@ -20,23 +21,8 @@ ExperimentConfig line_world_config(const std::string& env, const std::string& po
   return parse_experiment(ppo_experiment_schema().resolve(user, "test.json"), "test.json");
 }
 
-/// The row without its one wall-clock column.
-MetricsRow without_timing(MetricsRow row) {
-  std::erase_if(row, [](const auto& entry) { return entry.first == "charts/sps"; });
-  return row;
-}
-
-void expect_same_rows(const MetricsRow& a, const MetricsRow& b) {
-  ASSERT_EQ(a.size(), b.size());
-  for (std::size_t k = 0; k < a.size(); ++k) {
-    EXPECT_EQ(a[k].first, b[k].first);
-    if (std::isnan(a[k].second)) {
-      EXPECT_TRUE(std::isnan(b[k].second)) << a[k].first;
-    } else {
-      EXPECT_EQ(a[k].second, b[k].second) << a[k].first;  // bit-identical, not approximately
-    }
-  }
-}
+using testing::expect_same_rows;
+using testing::without_timing;
 
 MetricsRow run_all(PpoTrainer& trainer) {
   MetricsRow last;
