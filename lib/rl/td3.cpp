@@ -370,7 +370,10 @@ Td3Trainer::Td3Trainer(const ExperimentConfig& config, ThreadPool* pool)
     obs_scaler_.stats.mean(i) = 0.5 * (feature.high + feature.low);
     obs_scaler_.stats.var(i) = 0.25 * (feature.high - feature.low) * (feature.high - feature.low);
   }
-  replay_.allocate(config.td3.buffer_size, obs_size, spec.action_size(), static_cast<Eigen::Index>(inputs_.size()));
+  // A ring larger than the run never wraps: hold only what the run can fill (the same results).
+  const std::int64_t run_steps = config.train.total_steps + config.train.num_envs;
+  replay_.allocate(std::min(config.td3.buffer_size, run_steps), obs_size, spec.action_size(),
+                   static_cast<Eigen::Index>(inputs_.size()));
   obs_ = obs_scaler_.normalize(envs_.reset());
 }
 

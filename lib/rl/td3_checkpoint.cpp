@@ -96,7 +96,7 @@ void Td3Trainer::restore(const nn::TensorArchive& archive, const std::string& so
   if (size < 0 || size > replay_.capacity || next < 0 || next >= replay_.capacity ||
       (size < replay_.capacity && next != size)) {
     throw InputError(source, "/trainer/replay_size",
-                     "a replay state within the capacity /td3/buffer_size = " + std::to_string(replay_.capacity));
+                     "a replay state within the buffer's capacity of " + std::to_string(replay_.capacity) + " transitions");
   }
   for (const char* name : kReplayTensors) {
     Matrix& destination = replay_matrix(replay_, name);
