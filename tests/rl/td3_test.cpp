@@ -5,9 +5,9 @@
 #include <cmath>
 #include <filesystem>
 
-#include "metrics_rows.hpp"
 #include "../core/temp_dir.hpp"
 #include "line_world.hpp"
+#include "metrics_rows.hpp"
 #include "td3_checks.hpp"
 #include "nn/archive.hpp"
 #include "rl/trained_policy.hpp"
@@ -15,9 +15,6 @@
 
 namespace cpo::rl {
 namespace {
-
-using testing::expect_same_rows;
-using testing::without_timing;
 
 using testing::actor_gradient_error;
 using testing::values;
@@ -34,6 +31,9 @@ json td3_user(std::uint64_t seed = 5) {
 ExperimentConfig parse(const json& user) {
   return parse_experiment(ppo_experiment_schema().resolve(user, "td3.json"), "td3.json");
 }
+
+using testing::expect_same_rows;
+using testing::without_timing;
 
 double value_of(const MetricsRow& row, const std::string& key) {
   for (const auto& [name, value] : row) {

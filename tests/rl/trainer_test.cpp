@@ -3,16 +3,13 @@
 #include <cmath>
 #include <filesystem>
 
-#include "metrics_rows.hpp"
 #include "line_world.hpp"
+#include "metrics_rows.hpp"
 #include "nn/archive.hpp"
 #include "rl/ppo.hpp"
 
 namespace cpo::rl {
 namespace {
-
-using testing::expect_same_rows;
-using testing::without_timing;
 
 ExperimentConfig line_world_config(const std::string& env, const std::string& policy_type, std::uint64_t seed = 5) {
   testing::register_line_world();
@@ -23,6 +20,9 @@ ExperimentConfig line_world_config(const std::string& env, const std::string& po
                {"policy", {{"type", policy_type}, {"hidden", {16}}, {"gru_units", 8}, {"gru_layers", 2}, {"seq_len", 8}}}};
   return parse_experiment(ppo_experiment_schema().resolve(user, "test.json"), "test.json");
 }
+
+using testing::expect_same_rows;
+using testing::without_timing;
 
 MetricsRow run_all(PpoTrainer& trainer) {
   MetricsRow last;
