@@ -1,12 +1,12 @@
 #pragma once
-/// What a PPO checkpoint's writer (PpoTrainer, ppo_checkpoint.cpp) and its readers
-/// (load_trained_policy) agree on.
+/// What the checkpoints' writers (PpoTrainer, ppo_checkpoint.cpp; Td3Trainer, td3_checkpoint.cpp)
+/// and their readers (load_trained_policy) agree on.
 #include "core/json.hpp"
 #include "rl/env.hpp"
 
 namespace cpo::rl {
 
-/// Version of checkpoint.bin / checkpoint.json written by PpoTrainer. 2: the archive is
+/// Version of checkpoint.bin / checkpoint.json written by the trainers. 2: the archive is
 /// checksummed and holds the header (checkpoint.json is a readable copy of it, never read back).
 inline constexpr int kCheckpointFormatVersion = 2;
 

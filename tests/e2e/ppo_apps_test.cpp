@@ -281,6 +281,10 @@ TEST(Td3Apps, ADacRunOnDrivingIsEvaluatedAndScoredLikeAnyPolicy) {
   const cpo::json report = cpo::json::parse(eval.out);
   EXPECT_TRUE(report.contains("cfs"));
   EXPECT_TRUE(report.contains("attribution"));
+  // No explanations of its own: a post-hoc explainer scores it through the same option as PPO's.
+  const Result shap = run("cpo-cfs", "--run " + out.string() + " --explainer shap --episodes 1 --json");
+  ASSERT_EQ(shap.exit_code, 0) << shap.err;
+  EXPECT_TRUE(cpo::json::parse(shap.out).contains("cfs")) << shap.out;
 }
 
 }  // namespace
