@@ -76,13 +76,14 @@ cpo_module(scm     DEPS cpo_nn)
 cpo_module(rl      DEPS cpo_scm)
 cpo_module(explain DEPS cpo_rl)
 cpo_module(eval    DEPS cpo_explain)
-cpo_module(deploy  DEPS cpo_eval $<$<BOOL:${CPO_WITH_LCM}>:PkgConfig::LCM>)
 
 # Environment families register themselves by name (static registrars), so they are linked whole.
 cpo_env_family(classic      DEPS cpo_rl)
 cpo_env_family(driving      DEPS cpo_rl box2d::box2d)
 cpo_env_family(manipulation DEPS cpo_rl PkgConfig::ODE)
 cpo_env_family(navigation   DEPS cpo_rl box2d::box2d)
+# cpo-deploy builds the navigation policy's observation with the navigation tier's own feature code.
+cpo_module(deploy  DEPS cpo_eval "$<LINK_LIBRARY:WHOLE_ARCHIVE,cpo_env_navigation>" $<$<BOOL:${CPO_WITH_LCM}>:PkgConfig::LCM>)
 
 add_library(cpo_all INTERFACE)
 target_link_libraries(cpo_all INTERFACE cpo_deploy ${CPO_ENV_LIBRARIES})
