@@ -1,5 +1,6 @@
 // scripts/driving_shift.sh --quick (the WeatherShift table end to end: training, evaluation under
-// three conditions with and without the causal screen, cpo-compare) and cpo-compare's own command line.
+// three conditions with and without the causal screen, cpo-compare), the same script on another
+// tier (scripts/shift.sh --env navigation) and cpo-compare's own command line.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -46,7 +47,7 @@ TEST(DrivingShift, QuickRunWritesTheTablesAndResumes) {
   EXPECT_TRUE(table.at("tests").at("cpo_vs_ppo").at("monsoon").at("collision_rate").contains("p"));
   EXPECT_TRUE(table.at("tests").at("cpo_screen_vs_ppo").at("decoy").at("cfs").contains("p"));
   EXPECT_EQ(table.at("paper").at("label"), "paper");
-  for (const char* file : {"table.md", "table.csv", "table.json", "goals.md", "fog_attribution.md", "timing.tsv",
+  for (const char* file : {"table.md", "table.csv", "table.json", "goals.md", "cue_attribution.md", "timing.tsv",
                            "cpo-seed2/eval-monsoon.json", "ppo-seed1/eval-train.traces.jsonl",
                            "ppo-seed1/eval-screen-decoy.json", "cpo-seed2/eval-screen-train.traces.jsonl"})
     EXPECT_TRUE(fs::exists(out / file)) << file;
@@ -58,7 +59,7 @@ TEST(DrivingShift, QuickRunWritesTheTablesAndResumes) {
   EXPECT_FALSE(json::parse(cpo::read_file(out / "ppo-seed1/eval-decoy.json")).contains("screen"));
   const std::string trace_line = cpo::read_file(out / "cpo-seed2/eval-screen-train.traces.jsonl");
   EXPECT_TRUE(json::parse(trace_line.substr(0, trace_line.find('\n'))).contains("screen"));
-  const std::string fog = cpo::read_file(out / "fog_attribution.md");
+  const std::string fog = cpo::read_file(out / "cue_attribution.md");
   EXPECT_NE(fog.find("| cpo_screen |"), std::string::npos) << fog;
   const std::string markdown = cpo::read_file(out / "table.md");
   EXPECT_NE(markdown.find("| cpo (paper) | train |"), std::string::npos) << markdown;
@@ -79,11 +80,40 @@ TEST(DrivingShift, QuickRunWritesTheTablesAndResumes) {
   fs::remove_all(out.parent_path());
 }
 
+TEST(Shift, RunsAnotherTierWithItsConditionsAndCue) {
+  const fs::path out = scratch("navigation");
+  const cpo::e2e::BinaryRun run = cpo::e2e::run_command(
+      "CPO_BUILD_DIR=" + fs::path(CPO_BIN_DIR).parent_path().string() +
+      " SHIFT_SEEDS='1' SHIFT_STEPS=8192 SHIFT_EPISODES=2 SHIFT_METHODS='ppo cpo' SHIFT_CONDITIONS='train lighting_variance' " +
+      std::string(CPO_SOURCE_DIR) + "/scripts/shift.sh --env navigation --quick --json --out " + out.string());
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const json table = json::parse(run.out);
+  for (const char* method : {"ppo", "cpo"})
+    for (const char* condition : {"train", "lighting_variance"})
+      EXPECT_EQ(table.at("methods").at(method).at(condition).at("success_rate").at("n").get<int>(), 1) << method << condition;
+  EXPECT_FALSE(table.at("methods").at("ppo").contains("monsoon"));
+  const json eval = json::parse(cpo::read_file(out / "cpo-seed1/eval-lighting_variance.json"));
+  EXPECT_EQ(eval.at("env"), "navigation");
+  EXPECT_EQ(eval.at("condition"), "lighting_variance");
+  // The tier's paper figures (the TurtleBot3 sentence) and its own goal rows and cue.
+  EXPECT_EQ(table.at("paper").at("label"), "paper");
+  const std::string goals = cpo::read_file(out / "goals.md");
+  EXPECT_NE(goals.find("| cpo | success rate under lighting_variance vs PPO's"), std::string::npos) << goals;
+  EXPECT_NE(goals.find("| cpo | collision rate under lighting_variance"), std::string::npos) << goals;
+  const std::string cue = cpo::read_file(out / "cue_attribution.md");
+  EXPECT_NE(cue.find("| lighting_variance |"), std::string::npos) << cue;
+  EXPECT_NE(run.err.find("gesture_confidence"), std::string::npos) << run.err;
+  fs::remove_all(out.parent_path());
+}
+
 TEST(DrivingShift, BadUsageExitsTwo) {
   const cpo::e2e::BinaryRun result =
       cpo::e2e::run_command(std::string(CPO_SOURCE_DIR) + "/scripts/driving_shift.sh --fast");
   EXPECT_EQ(result.exit_code, 2);
   EXPECT_NE(result.err.find("usage"), std::string::npos) << result.err;
+  const cpo::e2e::BinaryRun tier = cpo::e2e::run_command(std::string(CPO_SOURCE_DIR) + "/scripts/shift.sh --env carla");
+  EXPECT_EQ(tier.exit_code, 2);
+  EXPECT_NE(tier.err.find("--env expects driving, navigation or manipulation, got 'carla'"), std::string::npos) << tier.err;
 }
 
 /// Writes a minimal cpo-eval document.
