@@ -45,6 +45,10 @@ rl::EnvSpec make_spec(const RobotModel& robot, const WorldParams& world) {
                        {"time", {}},
                        {"stop", {var_name(stop_violation)}},
                        {"collision", {var_name(collision_risk)}}};
+  // The ways an episode fails (order = the failure index step() reports): a collision (walls,
+  // clutter or the person; the SCM's collision risk predicts the footprint's contact with the
+  // obstacle ahead and with the person) and the time limit, which no node models.
+  spec.failure_modes = {{"collision", var_name(collision_risk)}, {"timeout", ""}};
   for (const ConditionParams& c : conditions()) spec.conditions.push_back(c.name);
   return spec;
 }
@@ -93,6 +97,7 @@ rl::Step NavigationEnv::step(const Eigen::VectorXd& action) {
   result.terminated = outcome.collided || outcome.reached_goal;
   result.truncated = !result.terminated && sim_.steps() >= spec_.max_episode_steps;
   result.success = outcome.reached_goal;
+  result.failure = outcome.collided ? 0 : (result.truncated ? 1 : -1);
   episode_over_ = result.terminated || result.truncated;
   return result;
 }
