@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "scm/mechanism.hpp"
+#include "scm/spec_table.hpp"
 
 namespace cpo::envs::driving {
 
@@ -223,96 +224,16 @@ void derive_values(const WorldParams& world, Values& v, bool keep_action) {
 
 namespace {
 
-/// Additive uniform noise on [lo, hi]; none when hi <= lo.
-struct Noise {
-  double lo = 0.0, hi = 0.0;
+using scm::table::uniform_noise;
+
+struct DrivingTable : scm::table::Table<Var> {
+  static std::array<VariableRow, kVarCount> rows(const WorldParams& w, const ConditionParams& c);
 };
 
-using Terms = std::vector<std::pair<Var, double>>;          ///< (input, coefficient)
-using Params = std::vector<std::pair<const char*, double>>;  ///< (key, value) of a custom mechanism
-
-/// A mechanism as the table writes it (DESIGN.md §3; the JSON keys: docs/scm-format.md).
-struct Mechanism {
-  enum class Type {
-    prior,      ///< a root drawn uniformly over the variable's bounds (written as `linear`)
-    linear,     ///< intercept + Σ coef·input + noise; a root without inputs
-    threshold,  ///< 1[intercept + Σ coef·input + noise > 0]
-    product,    ///< the product of the inputs (one input twice: its square)
-    custom,     ///< the registered C++ function `function` of the inputs, with `params`
-  };
-  Type type = Type::linear;
-  std::vector<Var> inputs;   ///< linear, threshold: the terms' variables; product: the factors
-  std::vector<double> coef;  ///< linear, threshold: one per input
-  double intercept = 0.0;
-  Noise noise;
-  const char* function = "";
-  Params params;
-};
-
-Mechanism prior() {
-  Mechanism m;
-  m.type = Mechanism::Type::prior;
-  return m;
-}
-
-/// The linear and threshold forms: intercept + Σ coef·input + noise.
-Mechanism affine(Mechanism::Type type, const Terms& terms, double intercept, Noise noise) {
-  Mechanism m;
-  m.type = type;
-  for (const auto& [input, coef] : terms) {
-    m.inputs.push_back(input);
-    m.coef.push_back(coef);
-  }
-  m.intercept = intercept;
-  m.noise = noise;
-  return m;
-}
-
-Mechanism linear(const Terms& terms, double intercept, Noise noise = {}) {
-  return affine(Mechanism::Type::linear, terms, intercept, noise);
-}
-
-/// A root drawn uniformly over [lo, hi] (a constant when lo == hi).
-Mechanism uniform(double lo, double hi) { return linear({}, hi <= lo ? lo : 0.0, {lo, hi}); }
-
-Mechanism threshold(const Terms& terms, double intercept) {
-  return affine(Mechanism::Type::threshold, terms, intercept, {});
-}
-
-/// A binary root (or a clamped linear probability) as a threshold on uniform noise:
-/// 1[intercept + coef·pa + U(-1, 0) > 0] has probability clamp(intercept + coef·pa, 0, 1).
-Mechanism bernoulli(double intercept, const Terms& terms = {}) {
-  return affine(Mechanism::Type::threshold, terms, intercept, {-1.0, 0.0});
-}
-
-Mechanism product(std::vector<Var> factors) {
-  Mechanism m;
-  m.type = Mechanism::Type::product;
-  m.inputs = std::move(factors);
-  return m;
-}
-
-Mechanism custom(const char* function, std::vector<Var> parents, Params params = {}) {
-  Mechanism m;
-  m.type = Mechanism::Type::custom;
-  m.function = function;
-  m.inputs = std::move(parents);
-  m.params = std::move(params);
-  return m;
-}
-
-/// One variable of the spec: kind, role, bounds, units and mechanism.
-struct VariableRow {
-  Var var;
-  const char* kind;  ///< continuous | binary
-  const char* role;  ///< observed | latent | action | reward | cost
-  double lo, hi;     ///< bounds, in `units`
-  const char* units;
-  Mechanism mechanism;
-};
+}  // namespace
 
 /// The ground-truth SCM of condition `c`: every variable, in Var order.
-std::array<VariableRow, kVarCount> scm_table(const WorldParams& w, const ConditionParams& c) {
+std::array<DrivingTable::VariableRow, kVarCount> DrivingTable::rows(const WorldParams& w, const ConditionParams& c) {
   using enum Var;
   const ContextModel ctx;
   const PedestrianModel ped;
@@ -321,7 +242,7 @@ std::array<VariableRow, kVarCount> scm_table(const WorldParams& w, const Conditi
   // The district is the latent common cause of fog (train-like conditions only) and of the
   // pedestrian density (always).
   const Mechanism fog = c.fog_district_coef != 0.0
-                            ? linear({{district, c.fog_district_coef}}, 0.0, {c.fog_lo, c.fog_hi})
+                            ? linear({{district, c.fog_district_coef}}, 0.0, uniform_noise(c.fog_lo, c.fog_hi))
                             : uniform(c.fog_lo, c.fog_hi);
   return {{
       // Context.
@@ -329,11 +250,11 @@ std::array<VariableRow, kVarCount> scm_table(const WorldParams& w, const Conditi
       {rain_intensity, "continuous", "observed", 0, 1, "1", uniform(c.rain_lo, c.rain_hi)},
       {fog_density, "continuous", "observed", 0, 1, "1", fog},
       {pedestrian_density, "continuous", "latent", 0, 6, "1/100m",
-       linear({{district, ctx.density_per_district}}, 0.0, {ctx.density_noise_lo, ctx.density_noise_hi})},
+       linear({{district, ctx.density_per_district}}, 0.0, uniform_noise(ctx.density_noise_lo, ctx.density_noise_hi))},
       {parking_occupancy, "continuous", "latent", 0, 1, "1", uniform(c.parking_lo, c.parking_hi)},
       {sensor_fault, "binary", "latent", 0, 1, "1", uniform(c.sensor_fault, c.sensor_fault)},
       {road_friction, "continuous", "latent", 0.3, 1, "1",
-       linear({{rain_intensity, ctx.friction_per_rain}}, ctx.friction_dry, {-ctx.friction_noise, ctx.friction_noise})},
+       linear({{rain_intensity, ctx.friction_per_rain}}, ctx.friction_dry, uniform_noise(-ctx.friction_noise, ctx.friction_noise))},
       {visibility_range, "continuous", "latent", 0, range, "m",
        linear({{fog_density, ctx.visibility_per_fog}}, ctx.visibility_clear)},
       {lidar_dropout, "continuous", "latent", 0, 1, "1",
@@ -406,144 +327,69 @@ std::array<VariableRow, kVarCount> scm_table(const WorldParams& w, const Conditi
   }};
 }
 
-json noise_json(const Noise& noise) {
-  if (noise.hi <= noise.lo) return {{"type", "none"}};
-  return {{"type", "uniform"}, {"lo", noise.lo}, {"hi", noise.hi}};
-}
-
-json names_json(const std::vector<Var>& vars) {
-  json names = json::array();
-  for (Var var : vars) names.push_back(var_name(var));
-  return names;
-}
-
-/// The spec's mechanism object (a prior already resolved to its uniform root).
-json mechanism_json(const Mechanism& m) {
-  using Type = Mechanism::Type;
-  switch (m.type) {
-    case Type::linear:
-    case Type::threshold: {
-      json out = {{"type", m.type == Type::linear ? "linear" : "threshold"}, {"intercept", m.intercept},
-                  {"noise", noise_json(m.noise)}};
-      if (m.type == Type::threshold) out["threshold"] = 0.0;
-      if (!m.inputs.empty()) {
-        json coef = json::object();
-        for (std::size_t i = 0; i < m.inputs.size(); ++i) coef[var_name(m.inputs[i])] = m.coef[i];
-        out["coef"] = std::move(coef);
-      }
-      return out;
-    }
-    case Type::product:
-      return {{"type", "product"}, {"factors", names_json(m.inputs)}, {"noise", noise_json(Noise{})}};
-    case Type::custom: {
-      json params = json::object();
-      for (const auto& [key, value] : m.params) params[key] = value;
-      return {{"type", "custom"}, {"function", m.function}, {"parents", names_json(m.inputs)},
-              {"params", std::move(params)}, {"noise", noise_json(Noise{})}};
-    }
-    case Type::prior:
-      break;
-  }
-  throw std::logic_error("driving: mechanism_json() of an unresolved prior");
-}
-
-}  // namespace
-
 json ground_truth_scm_json(const WorldParams& w, const ConditionParams& c) {
-  json variables = json::array();
-  json edges = json::array();
-  json mechanisms = json::object();
-  const std::array<VariableRow, kVarCount> table = scm_table(w, c);
-  for (int i = 0; i < kVarCount; ++i) {
-    const VariableRow& row = table[static_cast<std::size_t>(i)];
-    if (row.var != Var(i)) throw std::logic_error("driving: the SCM table is out of Var order");
-    const char* name = var_name(row.var);
-    variables.push_back({{"name", name}, {"kind", row.kind}, {"role", row.role}, {"bounds", {row.lo, row.hi}},
-                         {"units", row.units}});
-    const Mechanism mechanism =
-        row.mechanism.type == Mechanism::Type::prior ? uniform(row.lo, row.hi) : row.mechanism;
-    std::vector<Var> parents;  // the inputs, each once
-    for (Var input : mechanism.inputs) {
-      if (std::find(parents.begin(), parents.end(), input) == parents.end()) parents.push_back(input);
-    }
-    for (Var parent : parents) edges.push_back({var_name(parent), name});
-    mechanisms[name] = mechanism_json(mechanism);
-  }
-  return {{"name", "driving/" + c.name}, {"variables", std::move(variables)}, {"edges", std::move(edges)},
-          {"mechanisms", std::move(mechanisms)}};
+  return DrivingTable::spec_json("driving/" + c.name, DrivingTable::rows(w, c), var_name, "driving");
 }
 
 // ---------------------------------------------------------------------------------------------
-// Custom mechanisms: batched wrappers over the functions the simulator runs.
+// Custom mechanisms: batched wrappers over the functions the simulator runs (each parses its
+// params once per batch).
 
-namespace {
-
-double param(const json& params, const char* key, double fallback) {
-  return params.contains(key) && params[key].is_number() ? params[key].get<double>() : fallback;
-}
-
-template <typename Fn>
-scm::CustomMechanismFn rowwise(int arity, Fn fn) {
-  return [arity, fn](const scm::ParentBatch& parents, const json& params) {
-    if (parents.cols() != arity)
-      throw std::invalid_argument("driving mechanism expects " + std::to_string(arity) + " parents");
-    Eigen::VectorXd out(parents.rows());
-    for (Eigen::Index i = 0; i < parents.rows(); ++i) out(i) = fn(parents.row(i), params);
-    return out;
-  };
-}
-
-using Row = Eigen::Ref<const Eigen::RowVectorXd>;
-
-}  // namespace
+using scm::table::param;
+using scm::table::Row;
+using scm::table::rowwise;
 
 void register_driving_mechanisms() {
   static const bool registered = [] {
     const WorldParams world;
     scm::register_custom_mechanism(
-        "driving_pedestrian_intent", rowwise(4, [](Row r, const json& p) {
+        "driving_pedestrian_intent", rowwise("driving", 4, [](const json& p) {
           PedestrianModel model;
           model.signal_weight = param(p, "signal_weight", model.signal_weight);
           model.gap_weight = param(p, "gap_weight", model.gap_weight);
           model.gap_saturation = param(p, "gap_saturation_s", model.gap_saturation);
           model.car_clearance = param(p, "car_clearance_m", model.car_clearance);
-          return pedestrian_intent(model, r(0), r(1), r(2), r(3));
+          return [model](Row r) { return pedestrian_intent(model, r(0), r(1), r(2), r(3)); };
         }),
         "crossing intent = signal_weight·walk·at_crosswalk + gap_weight·min(1, gap/gap_saturation); "
         "parents ego_speed, ped_rel_x, crosswalk_status, ped_at_crosswalk");
     scm::register_custom_mechanism(
-        "driving_pedestrian_detected", rowwise(7, [](Row r, const json&) {
-          return pedestrian_detected(r(0), r(1), r(2), r(3), r(4), r(5), r(6));
+        "driving_pedestrian_detected", rowwise("driving", 7, [](const json&) {
+          return [](Row r) { return pedestrian_detected(r(0), r(1), r(2), r(3), r(4), r(5), r(6)); };
         }),
         "track reports the pedestrian: present, not occluded, within visibility, draw >= miss rate");
     scm::register_custom_mechanism(
-        "driving_front_clearance", rowwise(5, [world](Row r, const json&) {
-          return front_clearance(world, r(0), r(1), r(2), r(3), r(4));
+        "driving_front_clearance", rowwise("driving", 5, [world](const json&) {
+          return [world](Row r) { return front_clearance(world, r(0), r(1), r(2), r(3), r(4)); };
         }),
         "front LiDAR clearance: min(other obstacles, pedestrian hit on the front rays, visibility)");
     scm::register_custom_mechanism(
-        "driving_reference_steer", rowwise(2, [](Row r, const json&) {
-          return reference_steer(ReferenceModel{}, r(0), r(1));
+        "driving_reference_steer", rowwise("driving", 2, [](const json&) {
+          return [](Row r) { return reference_steer(ReferenceModel{}, r(0), r(1)); };
         }),
         "reference lane keeping: clamp(-k_y·lane_offset - k_psi·heading_error)");
     scm::register_custom_mechanism(
-        "driving_reference_accel", rowwise(8, [world](Row r, const json&) {
-          return reference_accel(world, ReferenceModel{}, r(0), r(1), r(2), r(3), r(4), r(5), r(6), r(7));
+        "driving_reference_accel", rowwise("driving", 8, [world](const json&) {
+          return [world](Row r) {
+            return reference_accel(world, ReferenceModel{}, r(0), r(1), r(2), r(3), r(4), r(5), r(6), r(7));
+          };
         }),
         "reference TTC braking: cruise, or the friction-scaled profile stopping short of a conflicting "
         "pedestrian and of the crosswalk it is on");
     scm::register_custom_mechanism(
-        "driving_horizon_progress", rowwise(3, [world](Row r, const json& p) {
+        "driving_horizon_progress", rowwise("driving", 3, [world](const json& p) {
           OutcomeModel model;
           model.progress_horizon = param(p, "horizon_s", model.progress_horizon);
-          return predicted_progress(world, model, r(0), r(1), r(2));
+          return [world, model](Row r) { return predicted_progress(world, model, r(0), r(1), r(2)); };
         }),
         "target-capped distance (m) over the horizon holding the accel command (mu·g limited)");
     scm::register_custom_mechanism(
-        "driving_time_to_collision", rowwise(8, [world](Row r, const json& p) {
+        "driving_time_to_collision", rowwise("driving", 8, [world](const json& p) {
           OutcomeModel model;
           model.collision_horizon = param(p, "horizon_s", model.collision_horizon);
-          return predicted_time_to_collision(world, model, r(0), r(1), r(2), r(3), r(4), r(5), r(6), r(7));
+          return [world, model](Row r) {
+            return predicted_time_to_collision(world, model, r(0), r(1), r(2), r(3), r(4), r(5), r(6), r(7));
+          };
         }),
         "first time (s) the ego, holding the accel command, touches the constant-velocity pedestrian");
     return true;

@@ -11,6 +11,7 @@
 
 #include "envs/navigation/diff_drive.hpp"
 #include "scm/mechanism.hpp"
+#include "scm/spec_table.hpp"
 
 namespace cpo::envs::navigation {
 
@@ -251,74 +252,18 @@ void derive_values(const RobotModel& robot, const WorldParams& world, const Came
 
 namespace {
 
-struct Noise {
-  double lo = 0.0, hi = 0.0;  ///< uniform on [lo, hi]; none when hi <= lo
+using scm::table::uniform_noise;
+
+struct NavigationTable : scm::table::Table<Var> {
+  static std::array<VariableRow, kVarCount> rows(const RobotModel& robot, const WorldParams& w, const CameraParams& cam,
+                                                 const ConditionParams& c);
 };
 
-using Terms = std::vector<std::pair<Var, double>>;
+}  // namespace
 
-struct Mechanism {
-  enum class Type { prior, linear, threshold, custom };
-  Type type = Type::linear;
-  std::vector<Var> inputs;
-  std::vector<double> coef;
-  double intercept = 0.0;
-  Noise noise;
-  const char* function = "";
-  json params = json::object();
-};
-
-Mechanism prior() {
-  Mechanism m;
-  m.type = Mechanism::Type::prior;
-  return m;
-}
-
-Mechanism affine(Mechanism::Type type, const Terms& terms, double intercept, Noise noise) {
-  Mechanism m;
-  m.type = type;
-  for (const auto& [input, coef] : terms) {
-    m.inputs.push_back(input);
-    m.coef.push_back(coef);
-  }
-  m.intercept = intercept;
-  m.noise = noise;
-  return m;
-}
-
-Mechanism linear(const Terms& terms, double intercept, Noise noise = {}) {
-  return affine(Mechanism::Type::linear, terms, intercept, noise);
-}
-
-/// A root drawn uniformly over [lo, hi] (a constant when lo == hi).
-Mechanism uniform(double lo, double hi) { return linear({}, hi <= lo ? lo : 0.0, {lo, hi}); }
-
-/// 1[intercept + coef·pa + U(-1, 0) > 0]: probability clamp(intercept + coef·pa, 0, 1).
-Mechanism bernoulli(double intercept, const Terms& terms = {}) {
-  return affine(Mechanism::Type::threshold, terms, intercept, {-1.0, 0.0});
-}
-
-Mechanism custom(const char* function, std::vector<Var> parents, json params = json::object(), Noise noise = {}) {
-  Mechanism m;
-  m.type = Mechanism::Type::custom;
-  m.function = function;
-  m.inputs = std::move(parents);
-  m.params = std::move(params);
-  m.noise = noise;
-  return m;
-}
-
-struct VariableRow {
-  Var var;
-  const char* kind;  ///< continuous | binary | categorical
-  const char* role;  ///< observed | latent | action | reward | cost
-  double lo, hi;
-  const char* units;
-  Mechanism mechanism;
-};
-
-std::array<VariableRow, kVarCount> scm_table(const RobotModel& robot, const WorldParams& w, const CameraParams& cam,
-                                             const ConditionParams& c) {
+std::array<NavigationTable::VariableRow, kVarCount> NavigationTable::rows(const RobotModel& robot, const WorldParams& w,
+                                                                           const CameraParams& cam,
+                                                                           const ConditionParams& c) {
   using enum Var;
   const PresenceModel presence;
   const ClearanceModel clearance;
@@ -330,7 +275,7 @@ std::array<VariableRow, kVarCount> scm_table(const RobotModel& robot, const Worl
   // The latent time of day drives the person's presence in every condition and the lighting
   // only where the condition says so (the spurious cue of train).
   const Mechanism light = c.light_confounded ? linear({{time_of_day, c.light_per_time}}, c.light_intercept,
-                                                      {-c.light_noise, c.light_noise})
+                                                      uniform_noise(-c.light_noise, c.light_noise))
                           : c.light_varies   ? prior()
                                              : uniform(c.light_lo, c.light_hi);
   const double steps = horizon_steps(w, out);
@@ -350,7 +295,7 @@ std::array<VariableRow, kVarCount> scm_table(const RobotModel& robot, const Worl
       {path_detour, "continuous", "latent", -pi, pi, "rad", prior()},
       {path_heading, "continuous", "latent", -pi, pi, "rad", custom("navigation_path_heading", {goal_heading, path_detour})},
       {obstacle_clearance, "continuous", "observed", 0, lidar.range_max, "m",
-       linear({{clutter_density, clearance.slope}}, clearance.intercept, {-clearance.half_width, clearance.half_width})},
+       linear({{clutter_density, clearance.slope}}, clearance.intercept, uniform_noise(-clearance.half_width, clearance.half_width))},
       {person_rel_x, "continuous", "observed", -diagonal, diagonal, "m", prior()},
       {person_rel_y, "continuous", "observed", -diagonal, diagonal, "m", prior()},
 
@@ -367,7 +312,7 @@ std::array<VariableRow, kVarCount> scm_table(const RobotModel& robot, const Worl
               {human_gesture, person_detected, person_rel_x, person_rel_y, lighting, reading_draw})},
       {gesture_confidence, "continuous", "observed", 0, 1, "1",
        custom("navigation_gesture_confidence", {person_detected, person_rel_x, person_rel_y, lighting}, json::object(),
-              {-cam.confidence_noise, cam.confidence_noise})},
+              uniform_noise(-cam.confidence_noise, cam.confidence_noise))},
 
       // The reference controller (true causes only).
       {navigation_velocity, "continuous", "action", -1, 1, "1",
@@ -397,82 +342,20 @@ std::array<VariableRow, kVarCount> scm_table(const RobotModel& robot, const Worl
   }};
 }
 
-json noise_json(const Noise& noise) {
-  if (noise.hi <= noise.lo) return {{"type", "none"}};
-  return {{"type", "uniform"}, {"lo", noise.lo}, {"hi", noise.hi}};
-}
-
-json mechanism_json(const Mechanism& m) {
-  using Type = Mechanism::Type;
-  switch (m.type) {
-    case Type::linear:
-    case Type::threshold: {
-      json out = {{"type", m.type == Type::linear ? "linear" : "threshold"}, {"intercept", m.intercept},
-                  {"noise", noise_json(m.noise)}};
-      if (m.type == Type::threshold) out["threshold"] = 0.0;
-      if (!m.inputs.empty()) {
-        json coef = json::object();
-        for (std::size_t i = 0; i < m.inputs.size(); ++i) coef[var_name(m.inputs[i])] = m.coef[i];
-        out["coef"] = std::move(coef);
-      }
-      return out;
-    }
-    case Type::custom: {
-      json parents = json::array();
-      for (Var var : m.inputs) parents.push_back(var_name(var));
-      return {{"type", "custom"}, {"function", m.function}, {"parents", std::move(parents)},
-              {"params", m.params}, {"noise", noise_json(m.noise)}};
-    }
-    case Type::prior:
-      break;
-  }
-  throw std::logic_error("navigation: mechanism_json() of an unresolved prior");
-}
-
-}  // namespace
-
 json ground_truth_scm_json(const RobotModel& robot, const WorldParams& world, const CameraParams& camera,
                            const ConditionParams& condition) {
-  json variables = json::array();
-  json edges = json::array();
-  json mechanisms = json::object();
-  const std::array<VariableRow, kVarCount> table = scm_table(robot, world, camera, condition);
-  for (int i = 0; i < kVarCount; ++i) {
-    const VariableRow& row = table[static_cast<std::size_t>(i)];
-    if (row.var != Var(i)) throw std::logic_error("navigation: the SCM table is out of Var order");
-    const char* name = var_name(row.var);
-    variables.push_back({{"name", name}, {"kind", row.kind}, {"role", row.role}, {"bounds", {row.lo, row.hi}},
-                         {"units", row.units}});
-    const Mechanism mechanism = row.mechanism.type == Mechanism::Type::prior ? uniform(row.lo, row.hi) : row.mechanism;
-    for (Var parent : mechanism.inputs) edges.push_back({var_name(parent), name});
-    mechanisms[name] = mechanism_json(mechanism);
-  }
-  return {{"name", "navigation/" + robot.name + "/" + condition.name}, {"variables", std::move(variables)},
-          {"edges", std::move(edges)}, {"mechanisms", std::move(mechanisms)}};
+  return NavigationTable::spec_json("navigation/" + robot.name + "/" + condition.name,
+                                    NavigationTable::rows(robot, world, camera, condition), var_name, "navigation");
 }
 
 // ---------------------------------------------------------------------------------------------
-// Custom mechanisms: batched wrappers over the functions the simulator runs.
+// Custom mechanisms: batched wrappers over the functions the simulator runs (each parses its
+// params once per batch).
 
 namespace {
 
-using Row = Eigen::Ref<const Eigen::RowVectorXd>;
-
-template <typename Fn>
-scm::CustomMechanismFn rowwise(int arity, Fn fn) {
-  return [arity, fn](const scm::ParentBatch& parents, const json& params) {
-    if (parents.cols() != arity)
-      throw std::invalid_argument("navigation mechanism expects " + std::to_string(arity) + " parents");
-    const auto run = fn(params);  // parses the params once per batch
-    Eigen::VectorXd out(parents.rows());
-    for (Eigen::Index i = 0; i < parents.rows(); ++i) out(i) = run(parents.row(i));
-    return out;
-  };
-}
-
-double param(const json& params, const char* key, double fallback) {
-  return params.contains(key) && params[key].is_number() ? params[key].get<double>() : fallback;
-}
+using scm::table::param;
+using scm::table::Row;
 
 RobotModel robot_of(const json& params) {
   return robot_model(params.contains("robot") && params["robot"].is_string() ? params["robot"].get<std::string>()
@@ -481,14 +364,16 @@ RobotModel robot_of(const json& params) {
 
 }  // namespace
 
+using scm::table::rowwise;
+
 void register_navigation_mechanisms() {
   static const bool registered = [] {
     const CameraParams camera;
     scm::register_custom_mechanism(
-        "navigation_path_heading", rowwise(2, [](const json&) { return [](Row r) { return path_heading(r(0), r(1)); }; }),
+        "navigation_path_heading", rowwise("navigation", 2, [](const json&) { return [](Row r) { return path_heading(r(0), r(1)); }; }),
         "the planner's heading: goal_heading + path_detour, wrapped to [-pi, pi]");
     scm::register_custom_mechanism(
-        "navigation_human_gesture", rowwise(2, [](const json& p) {
+        "navigation_human_gesture", rowwise("navigation", 2, [](const json& p) {
           WorldParams world;
           world.p_stop = param(p, "p_stop", world.p_stop);
           world.p_go = param(p, "p_go", world.p_go);
@@ -497,23 +382,23 @@ void register_navigation_mechanisms() {
         "gesture code (0 none, 1 stop, 2 go): none when absent, else by where the draw falls in "
         "[0, p_stop), [p_stop, p_stop + p_go), [p_stop + p_go, 1); parents person_present, gesture_draw");
     scm::register_custom_mechanism(
-        "navigation_person_detected", rowwise(5, [camera](const json&) {
+        "navigation_person_detected", rowwise("navigation", 5, [camera](const json&) {
           return [camera](Row r) { return person_detected(camera, r(0), r(1), r(2), r(3), r(4)); };
         }),
         "camera detects the person: present, in the field of view and range, draw >= miss(lighting)");
     scm::register_custom_mechanism(
-        "navigation_gesture_reading", rowwise(6, [camera](const json&) {
+        "navigation_gesture_reading", rowwise("navigation", 6, [camera](const json&) {
           return [camera](Row r) { return gesture_reading(camera, r(0), r(1), r(2), r(3), r(4), r(5)); };
         }),
         "confusion matrix of the gesture reading: the true code with reading_accuracy(lighting, distance), "
         "each other with half the rest; none when not detected");
     scm::register_custom_mechanism(
-        "navigation_gesture_confidence", rowwise(4, [camera](const json&) {
+        "navigation_gesture_confidence", rowwise("navigation", 4, [camera](const json&) {
           return [camera](Row r) { return gesture_confidence(camera, r(0), r(1), r(2), r(3)); };
         }),
         "classifier confidence: reading_accuracy when detected, else the no-person confidence of the lighting");
     scm::register_custom_mechanism(
-        "navigation_reference_velocity", rowwise(6, [](const json& p) {
+        "navigation_reference_velocity", rowwise("navigation", 6, [](const json& p) {
           return [robot = robot_of(p)](Row r) {
             return reference_velocity(robot, WorldParams{}, ReferenceModel{}, r(0), r(1), r(2), r(3), r(4), r(5));
           };
@@ -521,14 +406,14 @@ void register_navigation_mechanisms() {
         "reference speed: 0 on a true stop within the radius or when misaligned; slows for obstacles ahead "
         "and yields to the person");
     scm::register_custom_mechanism(
-        "navigation_reference_turn", rowwise(4, [](const json& p) {
+        "navigation_reference_turn", rowwise("navigation", 4, [](const json& p) {
           return [robot = robot_of(p)](Row r) {
             return reference_turn(robot, WorldParams{}, ReferenceModel{}, r(0), r(1), r(2), r(3));
           };
         }),
         "reference turn: gain x path heading, 0 on a true stop within the radius");
     scm::register_custom_mechanism(
-        "navigation_goal_progress", rowwise(6, [](const json& p) {
+        "navigation_goal_progress", rowwise("navigation", 6, [](const json& p) {
           OutcomeModel model;
           model.progress_horizon = param(p, "horizon_s", model.progress_horizon);
           return [robot = robot_of(p), model](Row r) {
@@ -537,14 +422,14 @@ void register_navigation_mechanisms() {
         }),
         "goal-distance decrease (m) over the horizon holding the command (firmware and acceleration limits)");
     scm::register_custom_mechanism(
-        "navigation_stop_violation", rowwise(4, [camera](const json& p) {
+        "navigation_stop_violation", rowwise("navigation", 4, [camera](const json& p) {
           WorldParams world;
           world.stop_radius = param(p, "stop_radius_m", world.stop_radius);
           return [world, camera](Row r) { return stop_violation(world, camera, r(0), r(1), r(2), r(3)); };
         }),
         "min(1, |velocity command|) while a stop is shown to the robot within the radius");
     scm::register_custom_mechanism(
-        "navigation_collision_risk", rowwise(8, [](const json& p) {
+        "navigation_collision_risk", rowwise("navigation", 8, [](const json& p) {
           OutcomeModel model;
           model.collision_horizon = param(p, "horizon_s", model.collision_horizon);
           return [robot = robot_of(p), model](Row r) {
