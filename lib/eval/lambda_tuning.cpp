@@ -114,7 +114,9 @@ void evaluate_trial(const RunDir& run, int episodes, std::uint64_t seed, LambdaT
   trial.return_sd = report.returns.sd;
   trial.success_rate = report.success_rate;
   trial.collision_rate = report.collision_rate;
-  trial.cfs = evaluation.cfs.value();  // tune_lambda checked that the env has a ground-truth SCM
+  // tune_lambda checked that the env has a ground-truth SCM; an undefined CFS (the reference's
+  // effects zero at every state measured) counts as no fidelity.
+  trial.cfs = evaluation.cfs.value_or(0.0);
   trial.latency_p50_ms = report.latency_p50_ms;
   trial.latency_p99_ms = report.latency_p99_ms;
 }

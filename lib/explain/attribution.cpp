@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <limits>
 #include <stdexcept>
 #include <cmath>
 #include <set>
@@ -171,6 +172,11 @@ scm::Scm ground_truth_scm(const rl::Env& env) {
   return scm::load_scm(*spec, "<ground truth of " + env.spec().name + ">");
 }
 
+std::string cfs_undefined_reason(const CfsReport& report) {
+  return "the reference controller's causal effects are zero at all " + std::to_string(report.states) +
+         " states measured (CFS divides by their norm)";
+}
+
 CfsReport measure_cfs(rl::Env& env, const ExplainPolicy& policy, Agent& agent, const CfsRunOptions& options,
                       const std::string& source, const PostHocExplainer* post_hoc) {
   const auto start = std::chrono::steady_clock::now();
@@ -204,7 +210,14 @@ CfsReport measure_cfs(rl::Env& env, const ExplainPolicy& policy, Agent& agent, c
   }
   report.policy = attribution_matrix(policy_sum, explainer, policy, report.states, source);
   report.truth = attribution_matrix(truth_sum, explainer, reference, report.states, "causal:reference");
-  report.cfs = causal_fidelity(report.policy, report.truth);
+  if (report.truth.values.norm() == 0.0) {
+    // No visited state moved the reference controller's action (a short episode, or the
+    // reference saturated throughout): CFS, which divides by E_SCM's norm, is undefined here.
+    report.cfs.truth_norm = 0.0;
+    report.cfs.distance = report.cfs.cfs = std::numeric_limits<double>::quiet_NaN();
+  } else {
+    report.cfs = causal_fidelity(report.policy, report.truth);
+  }
   report.mean_return = options.episodes > 0 ? returns / options.episodes : 0.0;
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return report;

@@ -97,6 +97,11 @@ struct CfsReport {
 /// returns both and their CFS. `source` labels the policy's matrix. With `post_hoc`, the
 /// policy's attributions at those states are that explainer's (KernelSHAP or LIME, at the
 /// agent's observation) instead of the causal effects; E_SCM is the causal extraction either way.
+/// When E_SCM is zero at every visited state, CFS is undefined: cfs.cfs is NaN (the callers
+/// write it as null with the reason, cfs_undefined_reason).
+/// Why a CfsReport's CFS is undefined (NaN), for the JSON documents that carry it.
+std::string cfs_undefined_reason(const CfsReport& report);
+
 CfsReport measure_cfs(rl::Env& env, const ExplainPolicy& policy, Agent& agent, const CfsRunOptions& options,
                       const std::string& source, const PostHocExplainer* post_hoc = nullptr);
 
