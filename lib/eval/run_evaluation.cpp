@@ -1,7 +1,7 @@
 #include "eval/run_evaluation.hpp"
 
-#include <cmath>
 #include <algorithm>
+#include <cmath>
 #include <functional>
 #include <memory>
 
