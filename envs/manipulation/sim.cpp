@@ -39,6 +39,26 @@ std::mutex& solver_mutex() {
 
 std::intptr_t tag_of(dGeomID geom) { return reinterpret_cast<std::intptr_t>(dGeomGetData(geom)); }
 
+/// The x component (N) of the force ODE's slider motor puts on its first body as a plain body
+/// force in the coming step. ODE (joint.cpp, dxJointLimitMotor::addLimot) makes a powered motor a
+/// constraint row only while the joint is between its stops. At a stop it applies fmax (times
+/// the fudge factor when driving away from the stop) with dBodyAddForce instead, and the joint's
+/// dJointFeedback then holds the stop's reaction alone. The stop test is ODE's own: the slider
+/// position against the stops at the start of the step. `axis_x` is the slider axis' x.
+double stop_motor_force_x(dJointID joint, double axis_x) {
+  const double fmax = dJointGetSliderParam(joint, dParamFMax);
+  if (!(fmax > 0.0)) return 0.0;
+  const double lo = dJointGetSliderParam(joint, dParamLoStop), hi = dJointGetSliderParam(joint, dParamHiStop);
+  const double position = dJointGetSliderPosition(joint);
+  const int limit = position <= lo ? 1 : position >= hi ? 2 : 0;
+  if (limit == 0 || lo == hi) return 0.0;
+  const double vel = dJointGetSliderParam(joint, dParamVel);
+  double fm = fmax;
+  if (vel > 0.0 || (vel == 0.0 && limit == 2)) fm = -fm;
+  if ((limit == 1 && vel > 0.0) || (limit == 2 && vel < 0.0)) fm *= dJointGetSliderParam(joint, dParamFudgeFactor);
+  return -fm * axis_x;  // dBodyAddForce(body0, -fm * axis)
+}
+
 }  // namespace
 
 void ensure_ode_thread() {
@@ -67,6 +87,10 @@ struct ManipulationSim::Ode {
   dJointID slide_x = nullptr, slide_y = nullptr, slide_z = nullptr;
   std::array<dJointID, 2> finger_joint{};
   std::array<dJointFeedback, 2> feedback{};
+  /// N along world x: the motor force ODE applied to finger k as a body force in the last
+  /// physics step because its slider sat at a stop (dJointFeedback leaves it out, see
+  /// stop_motor_force_x).
+  std::array<double, 2> stop_motor_force_x{};
 
   struct Contact {
     std::intptr_t a, b;  ///< tags, a < b
@@ -91,6 +115,71 @@ struct ManipulationSim::Ode {
 
 namespace {
 
+/// A finger pad on a face of the object, as a contact patch: the rectangle where the pad and
+/// the face overlap (seen along the jaw axis), with a contact point at each of its corners
+/// whose depth is that corner's penetration into the object. ODE's box-box test returns only
+/// the penetrating corners: as a held cube rocks by a fraction of a degree the pad touches it
+/// at 1 or 2 points, the grip cannot resist a torque about the line through them, and the cube
+/// pivots and slides down between the fingers (measured: 5-10 mm in 15 steps of a lift the slip
+/// law says it survives). The pad is modelled as compliant with a skin of kPadSkin: the corners
+/// within it count as touching (they push only once they penetrate; each has its share of the
+/// pad's friction limit, substep()). Returns false, for dCollide to handle the pair, when the
+/// object shows the pad an edge rather than a face (turned by more than 15 degrees), is not
+/// between the jaws, or the pad and the face do not overlap (a fingertip on the object's top).
+constexpr double kPadSkin = 1e-3;         ///< m
+constexpr double kPadFaceCos = 0.966;     ///< cos 15 degrees
+bool pad_patch(dGeomID finger, dGeomID object, double side, ManipulationSim::Ode* ode) {
+  dVector3 finger_size, object_size;
+  dGeomBoxGetLengths(finger, finger_size);
+  dGeomBoxGetLengths(object, object_size);
+  const dReal* f = dGeomGetPosition(finger);
+  const dReal* c = dGeomGetPosition(object);
+  const dReal* r = dGeomGetRotation(object);  // row-major 3x4: column j is the object's axis j
+  const double inward = -side;                // from the finger towards the jaw axis, along x
+  if ((c[0] - f[0]) * inward <= 0.0) return false;  // the object is not between the jaws
+  // The object's face towards the finger: the axis most aligned with x.
+  int axis = 0;
+  for (int j = 1; j < 3; ++j)
+    if (std::abs(r[4 * 0 + j]) > std::abs(r[4 * 0 + axis])) axis = j;
+  const double along = r[4 * 0 + axis];
+  if (std::abs(along) < kPadFaceCos) return false;
+  const double out = along * inward > 0.0 ? -1.0 : 1.0;  // the face normal points at the finger
+  const std::array<double, 3> n = {out * r[axis], out * r[4 + axis], out * r[8 + axis]};
+  const double half = 0.5 * object_size[axis];
+  // The face's corners seen along x: its extent in y and z.
+  const int u = (axis + 1) % 3, v = (axis + 2) % 3;
+  double y_lo = 1e9, y_hi = -1e9, z_lo = 1e9, z_hi = -1e9;
+  for (double su : {-1.0, 1.0}) {
+    for (double sv : {-1.0, 1.0}) {
+      const double hu = 0.5 * object_size[u] * su, hv = 0.5 * object_size[v] * sv;
+      const double y = c[1] + half * n[1] + hu * r[4 + u] + hv * r[4 + v];
+      const double z = c[2] + half * n[2] + hu * r[8 + u] + hv * r[8 + v];
+      y_lo = std::min(y_lo, y), y_hi = std::max(y_hi, y), z_lo = std::min(z_lo, z), z_hi = std::max(z_hi, z);
+    }
+  }
+  y_lo = std::max(y_lo, f[1] - 0.5 * finger_size[1]), y_hi = std::min(y_hi, f[1] + 0.5 * finger_size[1]);
+  z_lo = std::max(z_lo, f[2] - 0.5 * finger_size[2]), z_hi = std::min(z_hi, f[2] + 0.5 * finger_size[2]);
+  if (y_lo >= y_hi || z_lo >= z_hi) return false;
+  const double pad_x = f[0] + inward * 0.5 * finger_size[0];
+  std::array<dContactGeom, 4> corners{};
+  int count = 0;
+  for (double y : {y_lo, y_hi}) {
+    for (double z : {z_lo, z_hi}) {
+      const double depth = half - (n[0] * (pad_x - c[0]) + n[1] * (y - c[1]) + n[2] * (z - c[2]));
+      if (depth <= -kPadSkin) continue;
+      dContactGeom& g = corners[static_cast<std::size_t>(count++)];
+      g.pos[0] = pad_x, g.pos[1] = y, g.pos[2] = z;
+      g.normal[0] = n[0], g.normal[1] = n[1], g.normal[2] = n[2];
+      g.depth = depth;
+      g.g1 = finger, g.g2 = object;
+      g.side1 = g.side2 = -1;
+    }
+  }
+  const std::intptr_t a = tag_of(finger), b = tag_of(object);
+  for (int i = 0; i < count; ++i) ode->buffer.push_back({a, b, corners[static_cast<std::size_t>(i)]});
+  return true;
+}
+
 void near_callback(void* data, dGeomID g1, dGeomID g2) {
   auto* ode = static_cast<ManipulationSim::Ode*>(data);
   std::intptr_t a = tag_of(g1), b = tag_of(g2);
@@ -99,9 +188,20 @@ void near_callback(void* data, dGeomID g1, dGeomID g2) {
     if (dCollide(g1, g2, 1, &probe, sizeof(dContactGeom)) > 0) ode->pillar_contact = true;
     return;
   }
+  // The pair in tag order. dSpaceCollide hands pairs in the space's list order, and ODE moves a
+  // geom to the front of that list whenever its body moves, so the order depends on the history
+  // of the world, not on its state: a copy (bodies set in a fixed order) would collide
+  // (object, finger) where the original collided (finger, object), and box-box gives other
+  // contact points and normals for the swapped pair. Colliding in tag order makes the contacts a
+  // function of the state alone.
+  if (a > b) {
+    std::swap(a, b);
+    std::swap(g1, g2);
+  }
+  if ((a == kFingerLeft || a == kFingerRight) && b == kObject && pad_patch(g1, g2, kFingerSign[a - kFingerLeft], ode))
+    return;
   std::array<dContactGeom, 8> found;
   const int n = dCollide(g1, g2, std::min(ode->max_contacts, 8), found.data(), sizeof(dContactGeom));
-  if (a > b) std::swap(a, b);
   for (int i = 0; i < n; ++i) ode->buffer.push_back({a, b, found[static_cast<std::size_t>(i)]});
 }
 
@@ -155,6 +255,7 @@ ManipulationSim::ManipulationSim(const ManipulationSim& other)
     dBodySetLinearVel(ode_->pillar_body[i], v[0], v[1], v[2]);
   }
   ode_->feedback = other.ode_->feedback;
+  ode_->stop_motor_force_x = other.ode_->stop_motor_force_x;
   ode_->pillar_contact = other.ode_->pillar_contact;
   ode_->finger_contact[0] = other.ode_->finger_contact[0];
   ode_->finger_contact[1] = other.ode_->finger_contact[1];
@@ -391,8 +492,10 @@ void ManipulationSim::substep(const std::array<double, 4>& a, double grip_force_
   dSpaceCollide(o.space, &o, near_callback);
   // A fixed contact-joint order: by geom pair, then by position and depth.
   std::sort(o.buffer.begin(), o.buffer.end(), [](const Ode::Contact& x, const Ode::Contact& y) {
-    return std::tie(x.a, x.b, x.geom.pos[0], x.geom.pos[1], x.geom.pos[2], x.geom.depth) <
-           std::tie(y.a, y.b, y.geom.pos[0], y.geom.pos[1], y.geom.pos[2], y.geom.depth);
+    return std::tie(x.a, x.b, x.geom.pos[0], x.geom.pos[1], x.geom.pos[2], x.geom.depth, x.geom.normal[0],
+                    x.geom.normal[1], x.geom.normal[2]) < std::tie(y.a, y.b, y.geom.pos[0], y.geom.pos[1],
+                                                                   y.geom.pos[2], y.geom.depth, y.geom.normal[0],
+                                                                   y.geom.normal[1], y.geom.normal[2]);
   });
   // Finger pads: box friction whose limit is the Coulomb limit mu N at the normal load the
   // finger motor imposes (its force limit while closing), shared by the pad's contact points.
@@ -421,6 +524,7 @@ void ManipulationSim::substep(const std::array<double, 4>& a, double grip_force_
     dJointID joint = dJointCreateContact(o.world, o.contacts, &contact);
     dJointAttach(joint, dGeomGetBody(c.geom.g1), dGeomGetBody(c.geom.g2));
   }
+  for (std::size_t k = 0; k < 2; ++k) o.stop_motor_force_x[k] = stop_motor_force_x(o.finger_joint[k], kFingerSign[k]);
   {
     std::lock_guard lock(solver_mutex());
     dRandSetSeed(ode_seed_);
@@ -460,7 +564,17 @@ void ManipulationSim::sense() {
   s.tcp_v = {head_v[0], head_v[1], head_v[2]};
   s.gap = dBodyGetPosition(o.finger[1])[0] - dBodyGetPosition(o.finger[0])[0] - w.finger_thickness;
   double squeeze = 0.0;
-  for (std::size_t k = 0; k < 2; ++k) squeeze += std::max(0.0, -kFingerSign[k] * o.feedback[k].f1[0]);
+  // The force sensor reads each finger motor's force on the finger (the joint's first body),
+  // counted inwards. Between the stops the motor is the slider's axial constraint row, so
+  // dJointFeedback's x force is the motor's. At a stop ODE applies the motor as a body force
+  // and the feedback holds the stop's reaction instead: the motor's force is then the body
+  // force (stop_motor_force_x). While opening against the open stop that is the opening force,
+  // outwards: no squeeze.
+  for (std::size_t k = 0; k < 2; ++k) {
+    const bool at_stop = o.stop_motor_force_x[k] != 0.0;
+    const double motor_x = at_stop ? o.stop_motor_force_x[k] : o.feedback[k].f1[0];
+    squeeze += std::max(0.0, -kFingerSign[k] * motor_x);
+  }
   s.force_reading = 0.5 * squeeze;
   const dReal* p = dBodyGetPosition(o.object);
   s.object = {p[0], p[1], p[2]};

@@ -121,7 +121,6 @@ TEST(ManipulationEnv, TrajectoriesDoNotDependOnTheThreadCount) {
 }
 
 TEST(ManipulationEnv, CloneContinuesIdentically) {
-  GTEST_SKIP() << "known defect, issue 16 follow-up: a copy taken while the fingers hold the object is close but not bit-exact (cause not found; a copy of a free gantry is exact)";
   for (const char* condition : {"train", "actuator_noise", "moving_obstacles"}) {
     ManipulationEnv env(condition);
     env.reset(21);
@@ -188,9 +187,9 @@ TEST(ManipulationEnv, ReadObservationRecoversTheSensedVariables) {
       EXPECT_EQ(read.at("gripper_vz"), v(index(Var::gripper_vz)));
       EXPECT_NEAR(read.at("obstacle_distance"), v(index(Var::obstacle_distance)), 1e-12);
       EXPECT_NEAR(read.at("hazard_distance"), std::max(0.0, v(index(Var::hazard_distance))), 1e-12);
-      // The grip force limit read off the force reading is not checked yet: the reading is off
-      // on some grasps (the skipped ManipulationScm.TheFingersApplyTheMechanismsGripForce).
-      if (false && read.count("grip_force_limit") && env.sim().grasp_steps() > 3) {
+      // The grip force limit, read off the force reading while the fingers squeeze: the only
+      // way a policy sees the hydraulic failure.
+      if (read.count("grip_force_limit") && env.sim().grasp_steps() > 3) {
         // The squeeze over the command reads the limit (the motors saturate on the object).
         EXPECT_NEAR(read.at("grip_force_limit"), v(index(Var::grip_force_limit)),
                     0.1 * v(index(Var::grip_force_limit)))
@@ -201,7 +200,7 @@ TEST(ManipulationEnv, ReadObservationRecoversTheSensedVariables) {
       obs = step.obs;
       if (step.terminated || step.truncated) break;
     }
-    (void)limit_reads;
+    EXPECT_GT(limit_reads, 20) << condition;
   }
 }
 

@@ -58,7 +58,6 @@ TEST(ManipulationPhysics, ObjectRestsOnTheTable) {
 }
 
 TEST(ManipulationPhysics, FingersSqueezeWithTheCommandedForceReadBackByTheSensor) {
-  GTEST_SKIP() << "known defect, issue 16 follow-up: the dJointFeedback reading is off (about half the squeeze on some grasps, the opening force while opening)";
   for (const char* condition : {"train", "actuator_failure"}) {
     ManipulationEnv env(condition);
     env.reset(3);
@@ -80,7 +79,6 @@ TEST(ManipulationPhysics, FingersSqueezeWithTheCommandedForceReadBackByTheSensor
 }
 
 TEST(ManipulationPhysics, AHeldObjectRisesWithTheGripperOrSlipsOutWhenTheGripIsTooWeak) {
-  GTEST_SKIP() << "known defect, issue 16 follow-up: the held case slid 12 mm on a 0 -> 0.1 m/s lift step; expectation or physics to be settled";
   // Enough grip: the object follows the TCP up. The -40% limit and a weak grip with a
   // heavy object: it slides out (the failure the SCM's slip node predicts).
   ManipulationEnv env("train");

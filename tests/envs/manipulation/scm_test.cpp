@@ -50,6 +50,17 @@ Record record(const std::string& condition, int episodes) {
   return out;
 }
 
+/// The SCM values at reset of `episodes` episodes of `condition` (one row each: the context).
+Eigen::MatrixXd episode_contexts(const std::string& condition, int episodes) {
+  ManipulationEnv env(condition);
+  Eigen::MatrixXd rows(episodes, kVarCount);
+  for (int i = 0; i < episodes; ++i) {
+    env.reset(2000 + static_cast<std::uint64_t>(i));
+    rows.row(i) = env.scm_values().transpose();
+  }
+  return rows;
+}
+
 scm::ParentBatch parents_of(const scm::Scm& model, const scm::Mechanism& m, const Eigen::MatrixXd& table) {
   scm::ParentBatch batch(table.rows(), static_cast<Eigen::Index>(m.parents.size()));
   for (std::size_t j = 0; j < m.parents.size(); ++j)
@@ -118,19 +129,25 @@ TEST(ManipulationScm, SupplierConfoundsMassAndMarkerOnlyInTraining) {
 }
 
 TEST(ManipulationScm, MechanismsReproduceTheLoggedVariables) {
-  GTEST_SKIP() << "known defect, issue 16 follow-up: one of the per-mechanism checks fails on the logged episodes (not yet triaged)";
   for (const std::string& condition : {std::string("train"), std::string("actuator_noise"),
                                        std::string("actuator_failure"), std::string("moving_obstacles")}) {
     const Record rec = record(condition, 9);
     const Eigen::MatrixXd& table = rec.values;
     ASSERT_GT(table.rows(), 1000);
     const scm::Scm model = scm::load_scm(*ManipulationEnv(condition).ground_truth_scm());
-    int exact = 0;
+    // The per-episode context (everything in kContextRoots but the per-step actuator gain) is
+    // drawn once per episode: its mechanisms are checked on one row per episode, over 300
+    // episodes, not on the decision rows of 9 (there an episode weighs by its length, and 9
+    // draws of a Bernoulli(0.5) say little).
+    const Eigen::MatrixXd contexts = episode_contexts(condition, 300);
+    std::set<std::string> exact;
     for (const auto& [name, m] : model.mechanisms) {
       SCOPED_TRACE(condition + ": " + name);
-      const Eigen::VectorXd logged = table.col(scm::variable_index(model, name));
-      const Eigen::VectorXd signal = scm::mechanism_signal(m, parents_of(model, m, table));
       if (m.parents.empty() && !kContextRoots.count(name)) continue;  // priors of simulated states
+      const bool per_episode = kContextRoots.count(name) && name != "actuator_gain";
+      const Eigen::MatrixXd& rows = per_episode ? contexts : table;
+      const Eigen::VectorXd logged = rows.col(scm::variable_index(model, name));
+      const Eigen::VectorXd signal = scm::mechanism_signal(m, parents_of(model, m, rows));
       if (name == "vz" || name == "grip") {
         // The reference's lift and grip: the law plus the plan's residual, which is zero
         // while it squeezes (grip) and lifts (vz and grip).
@@ -148,13 +165,14 @@ TEST(ManipulationScm, MechanismsReproduceTheLoggedVariables) {
           ++checked;
         }
         EXPECT_GT(checked, 20);
-        ++exact;
+        exact.insert(name);
       } else if (m.type == scm::MechanismType::threshold) {
-        const double p = signal.array().min(1.0).max(0.0).mean();  // Bernoulli roots
-        EXPECT_NEAR(logged.mean(), p, 0.25);
+        // Bernoulli roots: 300 draws, sd of the mean <= 0.029.
+        const double p = signal.array().min(1.0).max(0.0).mean();
+        EXPECT_NEAR(logged.mean(), p, 0.1);
       } else if (m.noise.type == scm::NoiseType::none) {
         EXPECT_LT((logged - signal).cwiseAbs().maxCoeff(), 1e-12);
-        ++exact;
+        exact.insert(name);
       } else if (m.noise.type == scm::NoiseType::uniform) {
         const Eigen::VectorXd residual = logged - signal;
         EXPECT_GE(residual.minCoeff(), m.noise.lo - 1e-12);
@@ -166,7 +184,10 @@ TEST(ManipulationScm, MechanismsReproduceTheLoggedVariables) {
         EXPECT_NEAR(sd, m.noise.sd, 0.15 * m.noise.sd);
       }
     }
-    EXPECT_EQ(exact, 6) << "grip_force, slip, collision_risk, step_reward, and the laws of vz and grip";
+    // The outcome mechanisms and the reference's laws exactly (the constant context roots of
+    // a condition, e.g. the grip force limit, are exact too).
+    for (const char* name : {"grip_force", "slip", "collision_risk", "step_reward", "vz", "grip"})
+      EXPECT_TRUE(exact.count(name)) << condition << ": " << name << " not reproduced exactly";
     // Both slip outcomes occur in the logged data (random policies drop objects).
     const Eigen::VectorXd held = table.col(index(Var::object_held));
     EXPECT_GT(held.sum(), 50.0);
@@ -174,7 +195,6 @@ TEST(ManipulationScm, MechanismsReproduceTheLoggedVariables) {
 }
 
 TEST(ManipulationScm, TheFingersApplyTheMechanismsGripForce) {
-  GTEST_SKIP() << "known defect, issue 16 follow-up: the dJointFeedback reading is about half the applied grip force on some grasps";
   // The dJointFeedback squeeze while holding equals the grip_force the step's grip command
   // gives through the spec's mechanism, in every actuator condition.
   for (const char* condition : {"train", "actuator_failure", "actuator_noise"}) {
