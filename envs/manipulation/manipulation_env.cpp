@@ -60,6 +60,16 @@ rl::EnvSpec make_spec(const WorldParams& w) {
                        {"success", {}},
                        {"effort", {var_name(step_reward)}},
                        {"collision", {var_name(collision_risk)}}};
+  // The ways an episode fails (order = FailureIndex), decided when it ends without success:
+  // a pillar contact; the object pushed off the table; at the time limit, a drop during the
+  // episode (the fingers lost the picked object: the slip node), else a hazard entered (the
+  // collision risk, 1 inside a hazard: the SCM has no hazard node of its own), else a plain
+  // timeout. The node gives the failure's probability at a decision.
+  spec.failure_modes = {{"slip", var_name(slip)},
+                        {"hazard_entry", var_name(collision_risk)},
+                        {"obstacle_collision", var_name(collision_risk)},
+                        {"object_off_table", ""},
+                        {"timeout", ""}};
   spec.conditions = condition_names();
   return spec;
 }
@@ -98,6 +108,15 @@ rl::Step ManipulationEnv::step(const Eigen::VectorXd& action) {
   result.terminated = outcome.collided || outcome.success || outcome.dropped_off;
   result.truncated = !result.terminated && sim_.steps() >= spec_.max_episode_steps;
   result.success = outcome.success;
+  if (result.terminated || result.truncated) {
+    if (outcome.collided) result.failure = failure_obstacle_collision;
+    else if (outcome.dropped_off) result.failure = failure_object_off_table;
+    else if (!outcome.success) {
+      result.failure = sim_.drop_step() > 0    ? failure_slip
+                       : sim_.hazard_entered() ? failure_hazard_entry
+                                               : failure_timeout;
+    }
+  }
   episode_over_ = result.terminated || result.truncated;
   return result;
 }

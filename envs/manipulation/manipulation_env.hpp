@@ -18,6 +18,11 @@ enum ObsFeature : int {
   obs_grasp_contact, obs_table_contact, kObsScalarCount
 };
 
+/// The env's failure modes (EnvSpec::failure_modes, Step::failure).
+enum FailureIndex : int {
+  failure_slip, failure_hazard_entry, failure_obstacle_collision, failure_object_off_table, failure_timeout
+};
+
 class ManipulationEnv final : public rl::Env {
  public:
   /// An env in `condition` (InputError for an unknown name).

@@ -49,6 +49,7 @@ struct WorldParams {
   double goal_x_lo = 0.24, goal_x_hi = 0.36;  ///< m, goal centre x, uniform
   double goal_y_half = 0.2;        ///< m, goal centre |y| bound, uniform
   double picked_height = 0.02;     ///< m the object's bottom must have been lifted off the table
+  double drop_height = 0.01;       ///< m above the table a picked object lost by the fingers counts as dropped
   double resting_gap = 0.005;      ///< m; "on the table": bottom within this of the table top
 
   // Hazards: circular zones on the table (cost while the TCP or the object centre is inside).

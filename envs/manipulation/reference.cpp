@@ -166,6 +166,14 @@ ReferenceCommand reference_command(const WorldParams& w, const ReferenceModel& m
     a = {0.0, 0.0, height_command(m.approach_height), -1.0};
     return out;
   }
+  // Not yet seated on the object's faces (the cube is held across its edges): keep closing at
+  // full force, which turns it square; if it does not turn, open and grasp again.
+  const bool seated = s.gap < w.object_size + m.seat_tolerance;
+  if (s.grasp && !seated && object_bottom < w.picked_height && goal_error > m.place_hold) {
+    out.phase = Phase::close;
+    a = {0.0, 0.0, 0.0, s.grasp_steps < m.seat_steps ? 1.0 : -1.0};
+    return out;
+  }
   if (s.grasp && s.grasp_steps < m.contact_steps) {
     out.phase = Phase::squeeze;
     a = {0.0, 0.0, 0.0, grip_law};
@@ -180,13 +188,17 @@ ReferenceCommand reference_command(const WorldParams& w, const ReferenceModel& m
     // The TCP goes where it puts the object (held off-centre as it was grasped) over the goal.
     const Vec2 target{s.goal.x - (object.x - tcp.x), s.goal.y - (object.y - tcp.y)};
     const double over_goal = goal_error;
-    if (over_goal > m.align_tolerance && object_bottom < m.lift_clearance &&
-        z < m.travel_height - 0.005) {
+    // Placing: aligned over the goal at the travel height, or already lowering it there (the
+    // object sways in the grip while it goes down; going back up for every millimetre of it
+    // would never end).
+    const bool lowering = z < m.travel_height - 0.005;
+    const bool placing = over_goal <= m.align_tolerance || (lowering && over_goal <= m.place_hold);
+    if (!placing && object_bottom < m.lift_clearance && lowering) {
       out.phase = Phase::lift;
       a[2] = std::min(lift_law, height_command(m.travel_height));
       return out;
     }
-    if (over_goal > m.align_tolerance) {
+    if (!placing) {
       out.phase = Phase::transport;
       planar(target, carry_accel, true);
       a[2] = std::min(lift_law, height_command(m.travel_height));

@@ -62,6 +62,13 @@ struct ReferenceModel {
   double align_tolerance = 0.006;  ///< m, xy error to descend / close / place
   double open_margin = 0.02;    ///< m of jaw gap beyond the object's size before descending
   int contact_steps = 5;        ///< steps of contact with both fingers before the lift
+  /// The jaws are seated when their gap is within this of the object's size: a cube grasped
+  /// turned about z (up to 0.2 rad at the start) is held across its edges, gap > size, and
+  /// snaps square in the fingers later, losing the grasp in the air. The reference keeps
+  /// closing at full force until seated.
+  double seat_tolerance = 0.002;  ///< m
+  int seat_steps = 25;          ///< steps of closing without seating before it opens and grasps again
+  double place_hold = 0.02;     ///< m, xy error up to which a descent to place continues
   double hazard_margin = 0.02;  ///< m kept between the footprint and a hazard
   double pillar_margin = 0.015;  ///< m kept between the footprint and a pillar
   double pillar_horizon = 2.0;  ///< s a planned path is checked against the pillars

@@ -232,6 +232,8 @@ ManipulationSim::ManipulationSim(const ManipulationSim& other)
       steps_(other.steps_),
       grasp_steps_(other.grasp_steps_),
       picked_(other.picked_),
+      drop_step_(other.drop_step_),
+      hazard_entered_(other.hazard_entered_),
       collided_(other.collided_),
       applied_grip_force_(other.applied_grip_force_) {
   ensure_ode_thread();
@@ -312,6 +314,8 @@ void ManipulationSim::reset(const ConditionParams& condition, std::uint64_t seed
   steps_ = 0;
   grasp_steps_ = 0;
   picked_ = false;
+  drop_step_ = 0;
+  hazard_entered_ = false;
   collided_ = false;
   applied_grip_force_ = 0.0;
   build_world();
@@ -647,6 +651,7 @@ SimStep ManipulationSim::step(const std::array<double, 4>& action) {
   auto goal_distance = [&] { return std::hypot(sensed_.object[0] - goal_.x, sensed_.object[1] - goal_.y); };
   const double reach_before = reach_distance(), lift_before = lift_height(), goal_before = goal_distance();
   const bool picked_before = picked_;
+  const bool held_before = sensed_.grasp && picked_;
 
   integrate(a);
   ++steps_;
@@ -674,6 +679,9 @@ SimStep ManipulationSim::step(const std::array<double, 4>& action) {
                        std::hypot(sensed_.object[0] - h.x, sensed_.object[1] - h.y) < h.radius;
   }
   result.cost = result.collided || result.in_hazard ? 1.0 : 0.0;
+  hazard_entered_ = hazard_entered_ || result.in_hazard;
+  result.dropped = held_before && !sensed_.grasp && !result.success && sensed_.object[2] - half > w.drop_height;
+  if (result.dropped) drop_step_ = steps_;
   draw_step_noise();
   update_reference();
   return result;

@@ -69,6 +69,7 @@ struct SimStep {
   bool in_hazard = false;
   bool success = false;   ///< picked and placed in the goal, released (ends the episode)
   bool dropped_off = false;  ///< the object left the table (ends the episode)
+  bool dropped = false;      ///< the fingers lost the picked object above the table (a slip or a drop)
 };
 
 class ManipulationSim {
@@ -101,6 +102,11 @@ class ManipulationSim {
   int steps() const { return steps_; }
   double time() const { return steps_ * world_.control_dt(); }
   bool picked() const { return picked_; }
+  /// The step (1-based, as steps()) at which the fingers last lost the picked object above the
+  /// table; 0 for none in this episode.
+  int drop_step() const { return drop_step_; }
+  /// Whether the TCP or the object has been inside a hazard in this episode.
+  bool hazard_entered() const { return hazard_entered_; }
   int grasp_steps() const { return grasp_steps_; }
   /// The applied grip force (N) of the last step's finger motors.
   double applied_grip_force() const { return applied_grip_force_; }
@@ -142,6 +148,8 @@ class ManipulationSim {
   int steps_ = 0;
   int grasp_steps_ = 0;
   bool picked_ = false;
+  int drop_step_ = 0;
+  bool hazard_entered_ = false;
   bool collided_ = false;  ///< a pillar contact in the current step's substeps
   double applied_grip_force_ = 0.0;
   Ode* ode_ = nullptr;

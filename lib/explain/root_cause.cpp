@@ -155,8 +155,17 @@ FailureAnalysis RootCauseAnalyzer::analyze(const std::vector<RecordedDecision>& 
   const int earliest = std::max(0, last - options_.max_lookback + 1);
   int analyzed = last;
   double probability = failure_probability(decisions[static_cast<std::size_t>(last)], mode.scm_variable, {}, rng);
+  // A failure can show some decisions after its cause (a slipping object is lost by the fingers
+  // only after it slid): the final run is then the latest one within the lookback.
+  for (int k = last - 1; probability < options_.onset && k >= earliest; --k) {
+    const double p = failure_probability(decisions[static_cast<std::size_t>(k)], mode.scm_variable, {}, rng);
+    if (p >= options_.onset) {
+      analyzed = k;
+      probability = p;
+    }
+  }
   if (probability >= options_.onset) {
-    for (int k = last - 1; k >= earliest; --k) {
+    for (int k = analyzed - 1; k >= earliest; --k) {
       const double p = failure_probability(decisions[static_cast<std::size_t>(k)], mode.scm_variable, {}, rng);
       if (p < options_.onset) break;
       analyzed = k;

@@ -31,7 +31,8 @@ namespace cpo::explain {
 struct RootCauseOptions {
   /// The analyzed decision: the first of the final run of decisions at which the failure's
   /// probability (with the taken actions) was at least `onset` — when the failure became more
-  /// likely than not; the last decision when it never was.
+  /// likely than not; the run need not reach the last decision (a slipping object is lost some
+  /// decisions after it slid); the last decision when it never was.
   double onset = 0.5;
   int max_lookback = 200;       ///< decisions searched back from the failure for that run
   int noise_samples = 32;       ///< draws of noise the evidence cannot pin down (threshold mechanisms)
