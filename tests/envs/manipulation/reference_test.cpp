@@ -51,7 +51,9 @@ TEST(ManipulationReference, DISABLED_FiguresOver200Episodes) {
       EXPECT_GE(r.success, 0.95);
       EXPECT_LE(r.cost, 0.02);
     }
-    if (std::string(condition) == "actuator_failure") EXPECT_GE(r.success, 0.8);
+    if (std::string(condition) == "actuator_failure") {
+      EXPECT_GE(r.success, 0.8);
+    }
   }
 }
 
