@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "scm/mechanism.hpp"
+#include "scm/spec_table.hpp"
 
 namespace cpo::envs::manipulation {
 
@@ -107,70 +108,18 @@ void derive_values(const WorldParams& world, const ConditionParams& condition, V
 
 namespace {
 
-struct Noise {
-  enum class Type { none, uniform, gaussian } type = Type::none;
-  double a = 0.0, b = 0.0;  ///< uniform: lo, hi; gaussian: sd
+using scm::table::gaussian_noise;
+using scm::table::Noise;
+using scm::table::uniform_noise;
+
+struct ManipulationTable : scm::table::Table<Var> {
+  static std::array<VariableRow, kVarCount> rows(const WorldParams& w, const ConditionParams& c);
 };
 
-Noise uniform_noise(double lo, double hi) { return hi <= lo ? Noise{} : Noise{Noise::Type::uniform, lo, hi}; }
+}  // namespace
 
-using Terms = std::vector<std::pair<Var, double>>;
-using Params = std::map<std::string, double>;
-
-struct Mechanism {
-  enum class Type { prior, linear, threshold, custom } type = Type::prior;
-  std::vector<Var> inputs;
-  std::vector<double> coef;
-  double intercept = 0.0;
-  const char* function = "";
-  Params params;
-  Noise noise;
-};
-
-Mechanism prior() { return {}; }
-
-Mechanism affine(Mechanism::Type type, const Terms& terms, double intercept, Noise noise) {
-  Mechanism m;
-  m.type = type;
-  for (const auto& [input, coef] : terms) {
-    m.inputs.push_back(input);
-    m.coef.push_back(coef);
-  }
-  m.intercept = intercept;
-  m.noise = noise;
-  return m;
-}
-
-Mechanism linear(const Terms& terms, double intercept, Noise noise = {}) {
-  return affine(Mechanism::Type::linear, terms, intercept, noise);
-}
-
-/// A root drawn uniformly over [lo, hi] (a constant when lo == hi).
-Mechanism uniform(double lo, double hi) { return linear({}, hi <= lo ? lo : 0.0, uniform_noise(lo, hi)); }
-
-/// 1[intercept + U(-1, 0) > 0]: a Bernoulli root with probability `p`.
-Mechanism bernoulli(double p) { return affine(Mechanism::Type::threshold, {}, p, {Noise::Type::uniform, -1.0, 0.0}); }
-
-Mechanism custom(const char* function, std::vector<Var> parents, Params params = {}, Noise noise = {}) {
-  Mechanism m;
-  m.type = Mechanism::Type::custom;
-  m.function = function;
-  m.inputs = std::move(parents);
-  m.params = std::move(params);
-  m.noise = noise;
-  return m;
-}
-
-struct VariableRow {
-  Var var;
-  const char* kind;  ///< continuous | binary
-  const char* role;  ///< observed | latent | action | reward | cost
-  double lo, hi;
-  const char* units;
-  Mechanism mechanism;
-};
-
-std::array<VariableRow, kVarCount> scm_table(const WorldParams& w, const ConditionParams& c) {
+std::array<ManipulationTable::VariableRow, kVarCount> ManipulationTable::rows(const WorldParams& w,
+                                                                               const ConditionParams& c) {
   using enum Var;
   const MarkerModel marker;
   const ReferenceModel ref;
@@ -180,9 +129,9 @@ std::array<VariableRow, kVarCount> scm_table(const WorldParams& w, const Conditi
                              ? linear({{supplier, c.supplier_mass_coef}}, c.mass_lo, uniform_noise(0.0, c.mass_span))
                              : uniform(c.mass_lo, c.mass_lo + c.mass_span);
   const double gain_sd = c.actuator_noise;
-  const Mechanism gain = gain_sd > 0.0 ? linear({}, 1.0, {Noise::Type::gaussian, gain_sd, 0.0}) : uniform(1.0, 1.0);
+  const Mechanism gain = gain_sd > 0.0 ? linear({}, 1.0, gaussian_noise(gain_sd)) : uniform(1.0, 1.0);
   const double mass_hi = 1.8;
-  const Params ref_params = {{"grip_safety", ref.grip_safety}, {"lift_accel", ref.lift_accel},
+  const json ref_params = {{"grip_safety", ref.grip_safety}, {"lift_accel", ref.lift_accel},
                              {"lift_safety", ref.lift_safety}, {"grip_min", ref.grip_min},
                              {"accel_min", ref.accel_min}};
   const Noise plan = uniform_noise(-kPlanResidual, kPlanResidual);
@@ -227,70 +176,9 @@ std::array<VariableRow, kVarCount> scm_table(const WorldParams& w, const Conditi
   }};
 }
 
-json noise_json(const Noise& noise) {
-  switch (noise.type) {
-    case Noise::Type::none:
-      return {{"type", "none"}};
-    case Noise::Type::uniform:
-      return {{"type", "uniform"}, {"lo", noise.a}, {"hi", noise.b}};
-    case Noise::Type::gaussian:
-      return {{"type", "gaussian"}, {"sd", noise.a}};
-  }
-  return {{"type", "none"}};
-}
-
-json names_json(const std::vector<Var>& vars) {
-  json names = json::array();
-  for (Var var : vars) names.push_back(var_name(var));
-  return names;
-}
-
-json mechanism_json(const Mechanism& m) {
-  using Type = Mechanism::Type;
-  switch (m.type) {
-    case Type::linear:
-    case Type::threshold: {
-      json out = {{"type", m.type == Type::linear ? "linear" : "threshold"}, {"intercept", m.intercept},
-                  {"noise", noise_json(m.noise)}};
-      if (m.type == Type::threshold) out["threshold"] = 0.0;
-      if (!m.inputs.empty()) {
-        json coef = json::object();
-        for (std::size_t i = 0; i < m.inputs.size(); ++i) coef[var_name(m.inputs[i])] = m.coef[i];
-        out["coef"] = std::move(coef);
-      }
-      return out;
-    }
-    case Type::custom: {
-      json params = json::object();
-      for (const auto& [key, value] : m.params) params[key] = value;
-      return {{"type", "custom"}, {"function", m.function}, {"parents", names_json(m.inputs)},
-              {"params", std::move(params)}, {"noise", noise_json(m.noise)}};
-    }
-    case Type::prior:
-      break;
-  }
-  throw std::logic_error("manipulation: mechanism_json() of an unresolved prior");
-}
-
-}  // namespace
-
 json ground_truth_scm_json(const WorldParams& w, const ConditionParams& c) {
-  json variables = json::array();
-  json edges = json::array();
-  json mechanisms = json::object();
-  const std::array<VariableRow, kVarCount> table = scm_table(w, c);
-  for (int i = 0; i < kVarCount; ++i) {
-    const VariableRow& row = table[static_cast<std::size_t>(i)];
-    if (row.var != Var(i)) throw std::logic_error("manipulation: the SCM table is out of Var order");
-    const char* name = var_name(row.var);
-    variables.push_back({{"name", name}, {"kind", row.kind}, {"role", row.role}, {"bounds", {row.lo, row.hi}},
-                         {"units", row.units}});
-    const Mechanism mechanism = row.mechanism.type == Mechanism::Type::prior ? uniform(row.lo, row.hi) : row.mechanism;
-    for (Var parent : mechanism.inputs) edges.push_back({var_name(parent), name});
-    mechanisms[name] = mechanism_json(mechanism);
-  }
-  return {{"name", "manipulation/" + c.name}, {"variables", std::move(variables)}, {"edges", std::move(edges)},
-          {"mechanisms", std::move(mechanisms)}};
+  return ManipulationTable::spec_json("manipulation/" + c.name, ManipulationTable::rows(w, c), var_name,
+                                      "manipulation");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -298,22 +186,9 @@ json ground_truth_scm_json(const WorldParams& w, const ConditionParams& c) {
 
 namespace {
 
-double param(const json& params, const char* key, double fallback) {
-  return params.contains(key) && params[key].is_number() ? params[key].get<double>() : fallback;
-}
-
-template <typename Fn>
-scm::CustomMechanismFn rowwise(int arity, Fn fn) {
-  return [arity, fn](const scm::ParentBatch& parents, const json& params) {
-    if (parents.cols() != arity)
-      throw std::invalid_argument("manipulation mechanism expects " + std::to_string(arity) + " parents");
-    Eigen::VectorXd out(parents.rows());
-    for (Eigen::Index i = 0; i < parents.rows(); ++i) out(i) = fn(parents.row(i), params);
-    return out;
-  };
-}
-
-using Row = Eigen::Ref<const Eigen::RowVectorXd>;
+using scm::table::param;
+using scm::table::Row;
+using scm::table::rowwise;
 
 ReferenceModel reference_model(const json& p) {
   ReferenceModel model;
@@ -331,38 +206,43 @@ void register_manipulation_mechanisms() {
   static const bool registered = [] {
     const WorldParams world;
     scm::register_custom_mechanism(
-        "manipulation_grip_force", rowwise(3, [](Row r, const json&) { return grip_force(r(0), r(1), r(2)); }),
+        "manipulation_grip_force", rowwise("manipulation", 3, [](const json&) { return [](Row r) { return grip_force(r(0), r(1), r(2)); }; }),
         "applied grip force (N) = max(grip, 0) x grip_force_limit x max(actuator_gain, 0)");
     scm::register_custom_mechanism(
-        "manipulation_slip", rowwise(6, [world](Row r, const json&) {
-          return slip(world, r(0), r(1), r(2), r(3), r(4), r(5));
+        "manipulation_slip", rowwise("manipulation", 6, [world](const json&) {
+          return [world](Row r) { return slip(world, r(0), r(1), r(2), r(3), r(4), r(5)); };
         }),
         "1 when held and m (g + a_lift) > 2 mu F; parents object_held, grip_force, object_mass, object_friction, "
         "gripper_vz, vz");
     scm::register_custom_mechanism(
-        "manipulation_reference_lift", rowwise(5, [world](Row r, const json& p) {
-          return reference_lift(reference_model(p), world, r(0), r(1), r(2), r(3), r(4));
+        "manipulation_reference_lift", rowwise("manipulation", 5, [world](const json& p) {
+          return [world, model = reference_model(p)](Row r) {
+            return reference_lift(model, world, r(0), r(1), r(2), r(3), r(4));
+          };
         }),
         "reference lift while holding: vz ramps by the slip-safe acceleration from the grip force limit, mass and "
         "friction; 0 otherwise");
     scm::register_custom_mechanism(
-        "manipulation_reference_grip", rowwise(4, [world](Row r, const json& p) {
-          return reference_grip(reference_model(p), world, r(0), r(1), r(2), r(3));
+        "manipulation_reference_grip", rowwise("manipulation", 4, [world](const json& p) {
+          return [world, model = reference_model(p)](Row r) { return reference_grip(model, world, r(0), r(1), r(2), r(3)); };
         }),
         "reference grip while holding: grip_safety m (g + a) / (2 mu limit) within [grip_min, 1]; 0 otherwise");
     scm::register_custom_mechanism(
-        "manipulation_collision_risk", rowwise(4, [world](Row r, const json& p) {
+        "manipulation_collision_risk", rowwise("manipulation", 4, [world](const json& p) {
           OutcomeModel model;
           model.risk_horizon = param(p, "horizon_s", model.risk_horizon);
-          return collision_risk(world, model, param(p, "pillar_speed", 0.0), r(0), r(1), r(2), r(3));
+          const double pillar_speed = param(p, "pillar_speed", 0.0);
+          return [world, model, pillar_speed](Row r) {
+            return collision_risk(world, model, pillar_speed, r(0), r(1), r(2), r(3));
+          };
         }),
         "max over the nearest pillar and hazard of 1 - time-to-contact / horizon (approach speed x proximity)");
     scm::register_custom_mechanism(
-        "manipulation_step_reward", rowwise(5, [world](Row r, const json& p) {
+        "manipulation_step_reward", rowwise("manipulation", 5, [world](const json& p) {
           OutcomeModel model;
           model.slip_penalty = param(p, "slip_penalty", model.slip_penalty);
           model.risk_weight = param(p, "risk_weight", model.risk_weight);
-          return step_reward(world, model, r(0), r(1), r(2), r(3), r(4));
+          return [world, model](Row r) { return step_reward(world, model, r(0), r(1), r(2), r(3), r(4)); };
         }),
         "step reward's safety part: -effort - slip_penalty slip - risk_weight collision_risk");
     return true;
