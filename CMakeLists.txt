@@ -84,6 +84,33 @@ cpo_env_family(manipulation DEPS cpo_rl PkgConfig::ODE)
 cpo_env_family(navigation   DEPS cpo_rl box2d::box2d)
 # cpo-deploy builds the navigation policy's observation with the navigation tier's own feature code.
 cpo_module(deploy  DEPS cpo_eval "$<LINK_LIBRARY:WHOLE_ARCHIVE,cpo_env_navigation>" $<$<BOOL:${CPO_WITH_LCM}>:PkgConfig::LCM>)
+# The LCM message types (lcm/cpo_deploy/*.lcm) are generated into the build tree by lcm-gen -x
+# at build time; cpo_lcm_types carries their include directory (and the source root, for the
+# envs/navigation headers the decoders fill), so the fuzz build can compile the decoders alone.
+if(CPO_WITH_LCM)
+  file(GLOB _cpo_lcm_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/lcm/cpo_deploy/*.lcm)
+  set(_cpo_lcm_out ${PROJECT_BINARY_DIR}/lcm_gen)
+  set(_cpo_lcm_headers "")
+  foreach(file IN LISTS _cpo_lcm_files)
+    get_filename_component(type ${file} NAME_WE)
+    list(APPEND _cpo_lcm_headers ${_cpo_lcm_out}/cpo_deploy/${type}.hpp)
+  endforeach()
+  add_custom_command(OUTPUT ${_cpo_lcm_headers}
+                     COMMAND ${LCM_GEN} -x --cpp-hpath ${_cpo_lcm_out} ${_cpo_lcm_files}
+                     DEPENDS ${_cpo_lcm_files}
+                     COMMENT "lcm-gen -x: the cpo_deploy LCM message types")
+  add_custom_target(cpo_lcm_generate DEPENDS ${_cpo_lcm_headers})
+  add_library(cpo_lcm_types INTERFACE)
+  target_include_directories(cpo_lcm_types INTERFACE ${_cpo_lcm_out} ${PROJECT_SOURCE_DIR})
+  target_link_libraries(cpo_lcm_types INTERFACE PkgConfig::LCM)
+  target_compile_definitions(cpo_lcm_types INTERFACE CPO_WITH_LCM=1)
+  add_dependencies(cpo_lcm_types cpo_lcm_generate)
+  target_link_libraries(cpo_deploy PUBLIC cpo_lcm_types)
+  add_dependencies(cpo_deploy cpo_lcm_generate)
+else()
+  # The decoders need the generated types; without LCM the module has no LCM code.
+  set_source_files_properties(${PROJECT_SOURCE_DIR}/lib/deploy/lcm_messages.cpp PROPERTIES HEADER_FILE_ONLY ON)
+endif()
 
 add_library(cpo_all INTERFACE)
 target_link_libraries(cpo_all INTERFACE cpo_deploy ${CPO_ENV_LIBRARIES})

@@ -7,15 +7,13 @@
 
 #include "core/error.hpp"
 #include "core/json.hpp"
+#include "envs/navigation/observation_edit.hpp"
 
 namespace cpo::envs::navigation {
 
 namespace {
 
 using nlohmann::json;
-
-/// The sectors whose nearest return read_observation takes as obstacle_clearance (±37 degrees).
-constexpr std::array<int, 5> kFrontSectors = {22, 23, 0, 1, 2};
 
 rl::EnvSpec make_spec(const RobotModel& robot, const WorldParams& world) {
   using enum Var;
