@@ -10,6 +10,13 @@ set(_fuzz_libs_archive cpo_nn)
 # the fuzz build does not build rl and explain for them.
 set(_fuzz_libs_eval_document cpo_core)
 set(_fuzz_sources_eval_document ${PROJECT_SOURCE_DIR}/lib/eval/comparison.cpp ${PROJECT_SOURCE_DIR}/lib/eval/statistics.cpp)
+# The serial link's parsers (issue 18): their few files of lib/deploy and the LDS-01 codec, not the
+# whole deploy module (which links the navigation tier and Box2D).
+set(_fuzz_libs_dynamixel_status cpo_core)
+set(_fuzz_sources_dynamixel_status ${PROJECT_SOURCE_DIR}/lib/deploy/dynamixel.cpp ${PROJECT_SOURCE_DIR}/lib/deploy/opencr.cpp
+    ${PROJECT_SOURCE_DIR}/lib/deploy/serial_port.cpp ${PROJECT_SOURCE_DIR}/lib/deploy/target.cpp)
+set(_fuzz_libs_lds_stream cpo_core)
+set(_fuzz_sources_lds_stream ${PROJECT_SOURCE_DIR}/lib/deploy/lds_stream.cpp ${PROJECT_SOURCE_DIR}/envs/navigation/lds01.cpp)
 
 file(GLOB _fuzz_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_*.cpp)
 foreach(src IN LISTS _fuzz_sources)
@@ -21,12 +28,14 @@ foreach(src IN LISTS _fuzz_sources)
   if(CPO_BUILD_FUZZERS)
     add_executable(${name} ${src} ${_fuzz_sources_${target}})
     target_link_libraries(${name} PRIVATE ${_fuzz_libs_${target}} cpo_warnings)
+    target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})  # envs/... headers
     target_link_options(${name} PRIVATE -fsanitize=fuzzer)
     set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/fuzz)
   endif()
   if(CPO_BUILD_TESTS)
     add_executable(replay_${target} ${src} ${_fuzz_sources_${target}} ${CMAKE_CURRENT_SOURCE_DIR}/replay_main.cpp)
     target_link_libraries(replay_${target} PRIVATE ${_fuzz_libs_${target}} cpo_warnings)
+    target_include_directories(replay_${target} PRIVATE ${PROJECT_SOURCE_DIR})
     add_test(NAME fuzz_corpus.${target} COMMAND replay_${target} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${target})
     set_tests_properties(fuzz_corpus.${target} PROPERTIES LABELS fuzz TIMEOUT 60)
   endif()
