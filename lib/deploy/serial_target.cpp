@@ -88,10 +88,10 @@ void SerialTarget::poll(double until_s, Readings& readings) {
     const std::size_t n = lidar_.read_some(chunk, std::max(0.0, wake - now_s()));
     if (n > 0) lidar_reader_.feed(std::span(chunk).first(n), now_s());
     if (lidar_reader_.stats().turns > scans_seen_) {
+      readings.scan_count += lidar_reader_.stats().turns - scans_seen_;
       scans_seen_ = lidar_reader_.stats().turns;
       readings.scan = *lidar_reader_.scan();
       readings.scan_stamp_s = lidar_reader_.scan_stamp_s();
-      ++readings.scan_count;
       break;
     }
     if (now_s() >= until_s) break;
