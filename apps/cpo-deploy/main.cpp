@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <csignal>
@@ -23,6 +24,7 @@
 #include "deploy/replay.hpp"
 #include "deploy/runtime.hpp"
 #include "deploy/safety.hpp"
+#include "deploy/serial_target.hpp"
 #include "deploy/sim_target.hpp"
 
 namespace {
@@ -213,15 +215,18 @@ int main(int argc, char** argv) {
       require_tty(device, "--device");
       require_tty(lidar, "--lidar");
       if (!goal) throw cpo::InputError("<command line>", "--goal", "X,Y (required with --target serial)");
-      // LEAD: after merging issue-18io, construct the serial target here:
-      //   target = cpo::deploy::make_serial_target(SerialTargetOptions{device, lidar, robot = maker.robot(), ...});
-      // (lib/deploy/serial_target.hpp). Until then this build has no serial link.
-      throw cpo::InputError("<command line>", "--target", "sim or lcm: the serial target is not in this build");
+      cpo::deploy::SerialTargetOptions serial_options = cpo::deploy::default_serial_target_options();
+      serial_options.device = device;
+      serial_options.lidar = lidar;
+      serial_options.robot = maker.robot().name;
+      target = cpo::deploy::make_serial_target(serial_options);
     } else {
       if (!goal) throw cpo::InputError("<command line>", "--goal", "X,Y (required with --target lcm)");
       cpo::deploy::LcmTargetOptions lcm_options;
       lcm_options.url = lcm_url;
       lcm_options.channels = channels;
+      // An LCM scan is a whole turn (5 Hz): the watchdog must allow more than one period.
+      safety.watchdog_s = std::max(safety.watchdog_s, 0.3);
       target = cpo::deploy::make_lcm_target(lcm_options);
       options.on_decision = [&target](const cpo::deploy::TraceRecord& record) {
         cpo::deploy::publish_decision(*target, record);

@@ -162,7 +162,7 @@ void LcmTarget::on_scan(const lcm::ReceiveBuffer* buffer) {
     return;
   }
   readings_->scan = lcm_messages::to_lds01_scan(*message);
-  readings_->scan_stamp_s = now_s();
+  readings_->scan_stamp_s = readings_->scan_data_stamp_s = now_s();  // a message is a whole turn
   ++readings_->scan_count;
   fresh_ = true;
 }

@@ -22,6 +22,7 @@ void LdsStreamReader::skip(std::size_t count) {
 
 void LdsStreamReader::on_packet(const lds01::Packet& packet, double now_s) {
   ++stats_.packets;
+  packet_stamp_s_ = now_s;
   rpm_ = packet.speed / 10.0;
   if (packet.index == 0) {
     if (next_index_ > 0) ++stats_.incomplete_turns;  // the previous turn never reached packet 59

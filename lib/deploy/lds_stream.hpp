@@ -36,6 +36,8 @@ class LdsStreamReader {
   const std::optional<envs::navigation::lds01::Scan>& scan() const { return scan_; }
   /// When the last complete turn's last packet arrived (< 0: never).
   double scan_stamp_s() const { return scan_stamp_s_; }
+  /// When the last valid packet arrived (< 0: never): the sensor is alive.
+  double packet_stamp_s() const { return packet_stamp_s_; }
   /// Turret speed (rpm) of the last valid packet, 0 before one.
   double rpm() const { return rpm_; }
   const LdsStreamStats& stats() const { return stats_; }
@@ -51,6 +53,7 @@ class LdsStreamReader {
   int next_index_ = -1;  ///< the packet index the turn in progress expects (-1: wait for 0)
   std::optional<envs::navigation::lds01::Scan> scan_;
   double scan_stamp_s_ = -1.0;
+  double packet_stamp_s_ = -1.0;
   double rpm_ = 0.0;
   int completed_ = 0;
   LdsStreamStats stats_;

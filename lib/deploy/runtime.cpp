@@ -79,7 +79,7 @@ void Runtime::watchdog_stop(double now_s) {
   watchdog_stopped_ = true;
   ++summary_.watchdog_stops;
   // How long after the last good reading of the stale sensor the stop went out (loop clock).
-  const double scan_age = readings_.scan_stamp_s < 0.0 ? 0.0 : now_s - readings_.scan_stamp_s;
+  const double scan_age = readings_.scan_data_stamp_s < 0.0 ? 0.0 : now_s - readings_.scan_data_stamp_s;
   const double odometry_age = readings_.odometry_stamp_s < 0.0 ? 0.0 : now_s - readings_.odometry_stamp_s;
   summary_.watchdog_stop_delay_ms.push_back(1000.0 * std::max(scan_age, odometry_age));
   last_command_s_ = now_s;
@@ -152,8 +152,7 @@ RuntimeSummary Runtime::run() {
     while (!ended_) {
       // Wait for the tick; wake at the watchdog's deadline when it comes first.
       for (double now = target_.clock_s(); now < tick && !ended_; now = target_.clock_s()) {
-        if (!watchdog_stopped_ &&
-            (safety_.stale(readings_.scan_stamp_s, now) || safety_.stale(readings_.odometry_stamp_s, now))) {
+        if (!watchdog_stopped_ && safety_.watchdog_fires(readings_, now)) {
           watchdog_stop(now);
           continue;
         }

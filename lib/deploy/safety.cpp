@@ -82,9 +82,15 @@ bool SafetyLayer::stale(double stamp_s, double now_s) const {
   return stamp_s < 0.0 || now_s - stamp_s >= options_.watchdog_s - 1e-9;  // 1 ns: clock arithmetic
 }
 
+bool SafetyLayer::watchdog_fires(const Readings& readings, double now_s) const {
+  return stale(readings.scan_data_stamp_s, now_s) || stale(readings.odometry_stamp_s, now_s) ||
+         readings.scan_stamp_s < 0.0 || now_s - readings.scan_stamp_s >= options_.scan_max_age_s - 1e-9;
+}
+
 double SafetyLayer::watchdog_deadline(const Readings& readings, double now_s) const {
-  if (readings.scan_stamp_s < 0.0 || readings.odometry_stamp_s < 0.0) return now_s;
-  return std::min(readings.scan_stamp_s, readings.odometry_stamp_s) + options_.watchdog_s;
+  if (readings.scan_stamp_s < 0.0 || readings.scan_data_stamp_s < 0.0 || readings.odometry_stamp_s < 0.0) return now_s;
+  return std::min({readings.scan_data_stamp_s + options_.watchdog_s, readings.odometry_stamp_s + options_.watchdog_s,
+                   readings.scan_stamp_s + options_.scan_max_age_s});
 }
 
 SafeCommand SafetyLayer::apply(const Readings& readings, double proposed_linear, double proposed_angular, double now_s,
@@ -99,11 +105,17 @@ SafeCommand SafetyLayer::apply(const Readings& readings, double proposed_linear,
     out.overrides.push_back({OverrideReason::estop, "e-stop input"});
     zero();
   }
-  if (stale(readings.scan_stamp_s, now_s)) {
+  if (readings.scan_stamp_s < 0.0) {
     out.stale = true;
-    out.overrides.push_back({OverrideReason::watchdog_scan, readings.scan_stamp_s < 0.0
-                                                                ? std::string("no scan received")
-                                                                : format("scan %.3f s old", now_s - readings.scan_stamp_s)});
+    out.overrides.push_back({OverrideReason::watchdog_scan, "no scan received"});
+  } else if (stale(readings.scan_data_stamp_s, now_s)) {
+    out.stale = true;
+    out.overrides.push_back({OverrideReason::watchdog_scan,
+                             format("scanner silent for %.3f s", now_s - readings.scan_data_stamp_s)});
+  } else if (now_s - readings.scan_stamp_s >= options_.scan_max_age_s - 1e-9) {
+    out.stale = true;
+    out.overrides.push_back({OverrideReason::watchdog_scan,
+                             format("no complete turn for %.3f s", now_s - readings.scan_stamp_s)});
   }
   if (stale(readings.odometry_stamp_s, now_s)) {
     out.stale = true;

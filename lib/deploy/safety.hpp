@@ -27,7 +27,15 @@ struct SafetyOptions {
   double max_angular = 2.84;           ///< rad/s, |angular| limit
   double max_linear_accel = 0.5;       ///< m/s^2 (the wheels' rim acceleration)
   double max_angular_accel = 6.25;     ///< rad/s^2 (2 x rim acceleration / wheel separation)
-  double watchdog_s = 0.2;             ///< s: a scan or odometry older than this stops the robot
+  /// s: a scanner silent this long (Readings::scan_data_stamp_s), or odometry this old, stops the
+  /// robot. 0.15 s leaves 50 ms of the 200 ms budget (last good data to the stop on the wire) for
+  /// the write; the LDS-01 sends a packet every 3.3 ms, so 150 ms of silence is 45 lost packets.
+  /// Links that carry whole scans only (LCM at 5 Hz) need more than their period (cpo-deploy
+  /// sets 0.3 s there).
+  double watchdog_s = 0.15;
+  /// s: a last complete turn older than this stops the robot too (a sensor alive but delivering
+  /// no complete turn: every turn missing a packet). Two turns and a half at 5 Hz.
+  double scan_max_age_s = 0.45;
   double stop_gap = 0.10;              ///< m between the footprint's edge and an obstacle that stops motion
   double cone_half_angle = 0.5236;     ///< rad, half-width of the forward and backward cones (30 deg)
   double moving_threshold = 0.005;     ///< m/s: slower linear commands are not motion towards anything
@@ -70,8 +78,12 @@ class SafetyLayer {
   /// Whether a reading stamped `stamp_s` is stale at `now_s` (never received, or watchdog_s old or
   /// older).
   bool stale(double stamp_s, double now_s) const;
+  /// Whether the watchdog stops the robot at `now_s`: the scanner silent, its last complete turn
+  /// older than scan_max_age_s, or the odometry stale.
+  bool watchdog_fires(const Readings& readings, double now_s) const;
   /// The time (s, loop clock) at which the watchdog fires unless fresh data arrives first: the
-  /// older of the scan and odometry stamps plus watchdog_s (now_s when one was never received).
+  /// earliest of the scanner's data stamp and the odometry stamp plus watchdog_s and the last
+  /// turn's stamp plus scan_max_age_s (now_s when one was never received).
   double watchdog_deadline(const Readings& readings, double now_s) const;
 
   /// Applies the layer to the policy's proposal (m/s, rad/s) at loop time `now_s`, `dt_s` after

@@ -86,7 +86,10 @@ void SerialTarget::poll(double until_s, Readings& readings) {
     if (now - last_beat_s_ >= options_.heartbeat_period_s) beat();
     const double wake = std::min(until_s, last_beat_s_ + options_.heartbeat_period_s);
     const std::size_t n = lidar_.read_some(chunk, std::max(0.0, wake - now_s()));
-    if (n > 0) lidar_reader_.feed(std::span(chunk).first(n), now_s());
+    if (n > 0) {
+      lidar_reader_.feed(std::span(chunk).first(n), now_s());
+      readings.scan_data_stamp_s = lidar_reader_.packet_stamp_s();
+    }
     if (lidar_reader_.stats().turns > scans_seen_) {
       readings.scan_count += lidar_reader_.stats().turns - scans_seen_;
       scans_seen_ = lidar_reader_.stats().turns;

@@ -23,7 +23,11 @@ void SimTarget::report(Readings& readings) const {
     readings.odometry_stamp_s = now;
     ++readings.odometry_count;
   }
-  if (sim_.new_scan() && (options_.lidar_unplugged_at_s < 0.0 || now < options_.lidar_unplugged_at_s)) {
+  const bool lidar_alive = options_.lidar_unplugged_at_s < 0.0 || now < options_.lidar_unplugged_at_s;
+  // The turret streams the turn in progress all the time (a real LDS-01 sends a packet every
+  // 3.3 ms); the simulator completes a whole turn every other step.
+  if (lidar_alive) readings.scan_data_stamp_s = now;
+  if (sim_.new_scan() && lidar_alive) {
     readings.scan = sim_.latest_scan();
     readings.scan_stamp_s = now;
     ++readings.scan_count;

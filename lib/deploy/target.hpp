@@ -23,6 +23,10 @@ double now_s();
 struct Readings {
   envs::navigation::lds01::Scan scan;  ///< the last complete LDS-01 turn (beam k at k degrees ccw)
   double scan_stamp_s = -1.0;          ///< when that turn completed
+  /// When the scanner last showed it is alive: its last valid data (an LDS-01 packet, 60 per turn;
+  /// a whole scan on links that carry whole scans). The watchdog's measure of a live sensor: a
+  /// turn completes only every 200 ms, so its age alone cannot tell a dead sensor within 200 ms.
+  double scan_data_stamp_s = -1.0;
   std::uint64_t scan_count = 0;        ///< complete turns received so far
 
   envs::navigation::Odometry odometry;  ///< pose in the odometry frame and twist (REP 103 units)

@@ -33,7 +33,7 @@ class FakeTarget final : public Target {
   void start() override { ++starts; }
   void poll(double until_s, Readings& r) override {
     while (next_sample <= until_s + 1e-12 && next_sample <= data_until + 1e-12) {
-      r.scan_stamp_s = r.odometry_stamp_s = last_sample = next_sample;
+      r.scan_stamp_s = r.scan_data_stamp_s = r.odometry_stamp_s = last_sample = next_sample;
       ++r.scan_count;
       ++r.odometry_count;
       next_sample += sample_period;
@@ -87,7 +87,8 @@ TEST_F(RuntimeTest, RunsAtTheRateAndStopsAtTheEnd) {
 
 TEST_F(RuntimeTest, WatchdogStopIsOnTheWireWithin200msEveryTime) {
   // 20 trials with the sensors unplugged at random times between cycles: the zero command goes out
-  // at the watchdog deadline (200 ms after the last reading), not at the next 10 Hz cycle.
+  // at the watchdog deadline (watchdog_s = 150 ms after the last reading: within the 200 ms
+  // budget), not at the next 10 Hz cycle.
   Rng rng(7);
   for (int trial = 0; trial < 20; ++trial) {
     FakeTarget target;
@@ -96,7 +97,7 @@ TEST_F(RuntimeTest, WatchdogStopIsOnTheWireWithin200msEveryTime) {
     const RuntimeSummary summary = runtime.run();
     // Between cycles (watchdog_stops), or by the cycle itself when the deadline falls on a tick.
     ASSERT_GE(summary.overrides.count("watchdog_scan"), 1u) << trial;
-    const double deadline = target.last_sample + 0.2;
+    const double deadline = target.last_sample + safety().options().watchdog_s;
     bool stopped = false;
     for (const auto& s : target.sent) {
       if (s.time < deadline - 1e-9) continue;

@@ -16,6 +16,7 @@ namespace nav = envs::navigation;
 Readings fresh(double now) {
   Readings r;
   r.scan_stamp_s = now;
+  r.scan_data_stamp_s = now;
   r.odometry_stamp_s = now;
   r.scan_count = r.odometry_count = 1;
   return r;
@@ -75,11 +76,12 @@ TEST(Safety, LimitsAccelerationFromTheLastCommand) {
 TEST(Safety, WatchdogZeroesOnTheFirstCyclePastTheDeadline) {
   SafetyLayer layer(safety_options(nav::burger()));
   Readings r = fresh(1.0);
-  // A fake clock stepping 10 ms: fresh until 1.2 s (exclusive), stopped from there on.
+  ASSERT_DOUBLE_EQ(layer.options().watchdog_s, 0.15);
+  // A fake clock stepping 10 ms: fresh until 1.15 s (exclusive), stopped from there on.
   for (int ms = 1000; ms <= 1300; ms += 10) {
     const double now = ms / 1000.0;
     const SafeCommand c = layer.apply(r, 0.1, 0.0, now, 10.0);
-    if (ms < 1200) {
+    if (ms < 1150) {
       EXPECT_FALSE(c.stale) << ms;
       EXPECT_GT(c.linear, 0.0) << ms;
     } else {
@@ -89,7 +91,24 @@ TEST(Safety, WatchdogZeroesOnTheFirstCyclePastTheDeadline) {
       EXPECT_EQ(c.angular, 0.0) << ms;
     }
   }
-  EXPECT_DOUBLE_EQ(layer.watchdog_deadline(r, 1.0), 1.2);
+  EXPECT_DOUBLE_EQ(layer.watchdog_deadline(r, 1.0), 1.15);
+  // A live scanner between turns (a turn completes every 200 ms, its packets every 3.3 ms) is
+  // fresh; one whose packets stopped is not, whatever the age of its last turn.
+  r = fresh(3.0);
+  r.scan_stamp_s = 2.81;  // the last turn 190 ms ago, packets of the next one arriving
+  EXPECT_FALSE(layer.apply(r, 0.1, 0.0, 3.0, 0.1).stale);
+  EXPECT_FALSE(layer.watchdog_fires(r, 3.0));
+  r.scan_data_stamp_s = 2.84;  // silent for 160 ms
+  const SafeCommand silent = layer.apply(r, 0.1, 0.0, 3.0, 0.1);
+  EXPECT_TRUE(silent.stale);
+  ASSERT_FALSE(silent.overrides.empty());
+  EXPECT_NE(silent.overrides.front().detail.find("scanner silent"), std::string::npos);
+  // Alive but delivering no complete turn (every turn missing a packet) for 450 ms: stale too.
+  r = fresh(4.0);
+  r.scan_stamp_s = 3.55;
+  EXPECT_TRUE(layer.watchdog_fires(r, 4.0));
+  EXPECT_NE(layer.apply(r, 0.1, 0.0, 4.0, 0.1).overrides.front().detail.find("no complete turn"), std::string::npos);
+  EXPECT_DOUBLE_EQ(layer.watchdog_deadline(r, 4.0), 4.0);
   // Odometry alone going stale stops it as well; never-received data is stale.
   r = fresh(2.0);
   r.odometry_stamp_s = 1.7;

@@ -17,81 +17,16 @@
 #include "core/fs.hpp"
 #include "core/json.hpp"
 #include "deploy/serial_target.hpp"
+#include "child_process.hpp"
 #include "run_binary.hpp"
 
 namespace cpo::e2e {
 namespace {
 
-/// cpo-robot-sim as a child process with a pipe to its stdin and one from its stdout.
-class Child {
+/// cpo-robot-sim beside the test (child_process.hpp).
+class Child : public e2e::Child {
  public:
-  explicit Child(const std::vector<std::string>& args) {
-    int in[2], out[2];
-    EXPECT_EQ(::pipe(in), 0);
-    EXPECT_EQ(::pipe(out), 0);
-    pid_ = ::fork();
-    if (pid_ == 0) {
-      ::dup2(in[0], 0);
-      ::dup2(out[1], 1);
-      ::close(in[1]);
-      ::close(out[0]);
-      std::vector<std::string> words{std::string(CPO_BIN_DIR) + "/cpo-robot-sim"};
-      words.insert(words.end(), args.begin(), args.end());
-      std::vector<char*> argv;
-      for (std::string& w : words) argv.push_back(w.data());
-      argv.push_back(nullptr);
-      ::execv(argv[0], argv.data());
-      ::_exit(127);
-    }
-    ::close(in[0]);
-    ::close(out[1]);
-    stdin_ = in[1];
-    stdout_ = out[0];
-  }
-  ~Child() {
-    if (pid_ > 0 && !reaped_) {
-      ::kill(pid_, SIGKILL);
-      ::waitpid(pid_, nullptr, 0);
-    }
-    ::close(stdin_);
-    ::close(stdout_);
-  }
-  void send(const std::string& line) {
-    const std::string text = line + "\n";
-    EXPECT_EQ(::write(stdin_, text.data(), text.size()), static_cast<ssize_t>(text.size()));
-  }
-  /// One line of stdout (empty after `timeout_s` or at end of file).
-  std::string read_line(double timeout_s) {
-    const double end = deploy::now_s() + timeout_s;
-    std::string line;
-    for (;;) {
-      pollfd p{stdout_, POLLIN, 0};
-      const double left = end - deploy::now_s();
-      if (left <= 0 || ::poll(&p, 1, static_cast<int>(left * 1000) + 1) <= 0) return {};
-      char c = 0;
-      if (::read(stdout_, &c, 1) != 1) return {};
-      if (c == '\n') return line;
-      line += c;
-    }
-  }
-  /// Sends `signal` and returns the exit code (-1: killed by a signal or still running after 5 s).
-  int stop(int signal) {
-    ::kill(pid_, signal);
-    for (int i = 0; i < 500; ++i) {
-      int status = 0;
-      if (::waitpid(pid_, &status, WNOHANG) == pid_) {
-        reaped_ = true;
-        return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    }
-    return -1;
-  }
-
- private:
-  pid_t pid_ = -1;
-  int stdin_ = -1, stdout_ = -1;
-  bool reaped_ = false;
+  explicit Child(const std::vector<std::string>& args) : e2e::Child("cpo-robot-sim", args) {}
 };
 
 void drive(deploy::SerialTarget& target, deploy::Readings& readings, double seconds) {
