@@ -96,8 +96,9 @@ void print_summary(const cpo::json& summary) {
               link.at("bad_packets").get<unsigned long long>(), link.at("resyncs").get<unsigned long long>(),
               link.at("timeouts").get<unsigned long long>(), link.at("retries").get<unsigned long long>());
   if (summary.contains("sim"))
-    std::printf("  sim: reached goal %s, collisions %d\n", summary["sim"]["reached_goal"].get<bool>() ? "yes" : "no",
-                summary["sim"]["collisions"].get<int>());
+    std::printf("  sim (ground truth): within the goal tolerance %s, final distance %.2f m, collision steps %d\n",
+                summary["sim"]["reached_goal"].get<bool>() ? "yes" : "no",
+                summary["sim"]["true_goal_distance_m"].get<double>(), summary["sim"]["collisions"].get<int>());
 }
 
 }  // namespace
@@ -237,8 +238,15 @@ int main(int argc, char** argv) {
       cpo::json document = cpo::deploy::summary_to_json(summary);
       document["goal"] = {options.goal_x, options.goal_y};
       if (options.trace) document["trace"] = options.trace->string();
-      if (sim) document["sim"] = {{"reached_goal", sim->reached_goal()}, {"collisions", sim->collisions()},
-                                  {"seed", seed}, {"condition", sim_condition}};
+      if (sim) {
+        // The simulator's ground truth, which the robot does not know (the loop ends on odometry).
+        const cpo::envs::navigation::Pose pose = sim->sim().pose();
+        document["sim"] = {{"reached_goal", sim->reached_goal()},
+                           {"true_goal_distance_m", std::hypot(sim->goal_x() - pose.x, sim->goal_y() - pose.y)},
+                           {"collisions", sim->collisions()},
+                           {"seed", seed},
+                           {"condition", sim_condition}};
+      }
       if (common.json) {
         cpo::print_json(document);
       } else {

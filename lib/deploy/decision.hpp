@@ -42,8 +42,8 @@ struct DecisionExplanation {
   std::string cause;          ///< the sentence up to its counterfactual ("driving forward ... driven by ...")
   std::string counterfactual; ///< "if goal_heading were 0 instead of 1.2, it would be ..." ("" when none)
 };
-/// The trace's JSON of an explanation: seed, beta per observed variable and action, top causes,
-/// cause and counterfactual sentences, the full explanation (explanation_to_json).
+/// The trace's JSON of an explanation: seed, beta per observed variable and action output, top
+/// causes, the explained action, the cause and counterfactual sentences and the whole sentence.
 json decision_explanation_to_json(const DecisionExplanation& explanation);
 
 /// The policy's proposal for one observation.

@@ -2,7 +2,7 @@
 /// trace it writes replays to the same explanations; bad input exits 2 naming what was wrong; on
 /// a private LCM bus (udpm inside `unshare -n`), a sensor log recorded with lcm-logger is played
 /// into cpo-deploy with lcm-logplayer, its decisions and commands are recorded by lcm-logger,
-/// SIGTERM ends it with zero velocity on the wire, and the recorded LCM log replays.
+/// SIGTERM mid-log ends it with zero velocity on the wire, and the recorded LCM log replays.
 #include <gtest/gtest.h>
 #include <pty.h>
 #include <sched.h>
@@ -188,7 +188,8 @@ TEST(DeployLcm, LoggedSensorsPlayedIntoCpoDeployOnAPrivateBus) {
         "lcm-logger -q -f --lcm-url='" + url + "' -c 'DECISION|CMD_VEL' " + decisions + " & L=$!; sleep 0.5; " + bin +
         "/cpo-deploy --run " + kRun + " --target lcm --lcm-url '" + url + "' --goal 1.5,0.5 --trace " + trace +
         " --json > " + summary_path + " 2>" + (dir / "deploy.err").string() + " & D=$!; sleep 0.5; lcm-logplayer --lcm-url='" +
-        url + "' " + sensors + "; sleep 0.5; kill -TERM $D; wait $D; E=$?; sleep 0.3; kill -INT $L; wait $L; exit $E";
+        url + "' " + sensors + " & P=$!; sleep 2; kill -TERM $D; wait $D; E=$?; wait $P; sleep 0.3; kill -INT $L; wait $L; "
+        "exit $E";
     _exit(sh(script));
   }
   int status = 0;
@@ -215,21 +216,26 @@ TEST(DeployLcm, LoggedSensorsPlayedIntoCpoDeployOnAPrivateBus) {
   const json summary = json::parse(cpo::read_file(summary_path));
   EXPECT_EQ(summary["ended_by"], "signal");
   EXPECT_EQ(summary["target"], "lcm");
-  EXPECT_GE(summary["decisions"].get<int>(), 25);
-  EXPECT_GE(summary["watchdog_stops"].get<int>() + summary["overrides"]["watchdog_scan"].get<int>(), 1);
+  EXPECT_GE(summary["decisions"].get<int>(), 15);
   EXPECT_EQ(summary["link"]["bad_packets"], 0);
-  // While the log played, the readings were fresh: some decisions went through without the watchdog.
+  // Before the log played, nothing had arrived: the watchdog held the robot.
+  EXPECT_GE(summary["watchdog_stops"].get<int>() + summary["overrides"]["watchdog_scan"].get<int>(), 1);
+  // While it played, the readings were fresh: decisions went through without the watchdog, up to
+  // the SIGTERM, which came mid-log.
   const auto records = cpo::deploy::read_trace(trace);
   ASSERT_EQ(static_cast<int>(records.size()), summary["decisions"].get<int>());
+  const auto watchdog = [](const cpo::deploy::TraceRecord& r) {
+    for (const auto& o : r.overrides)
+      if (o.reason.rfind("watchdog", 0) == 0) return true;
+    return false;
+  };
   int fresh = 0;
-  for (const auto& r : records) {
-    bool stale = false;
-    for (const auto& o : r.overrides) stale = stale || o.reason.rfind("watchdog", 0) == 0;
-    fresh += !stale;
-  }
-  EXPECT_GE(fresh, 15);
+  for (const auto& r : records) fresh += !watchdog(r);
+  EXPECT_GE(fresh, 10);
+  EXPECT_FALSE(watchdog(records.back()));
 
-  // What went on the wire: a decision_t per decision, commands, and zero velocity last (SIGTERM).
+  // What went on the wire: start()'s zero, the watchdog's zeros, a command and a decision_t per
+  // decision, then stop()'s two zeros after the last decision (SIGTERM).
   int decision_events = 0;
   std::vector<cpo_deploy::twist_t> twists;
   {
@@ -245,9 +251,13 @@ TEST(DeployLcm, LoggedSensorsPlayedIntoCpoDeployOnAPrivateBus) {
     }
   }
   EXPECT_EQ(decision_events, summary["decisions"].get<int>());
-  ASSERT_GE(twists.size(), 2u);
-  EXPECT_EQ(twists.back().linear[0], 0.0);
-  EXPECT_EQ(twists.back().angular[2], 0.0);
+  ASSERT_EQ(static_cast<int>(twists.size()),
+            1 + summary["watchdog_stops"].get<int>() + summary["decisions"].get<int>() + 2);
+  for (std::size_t k = twists.size() - 2; k < twists.size(); ++k) {
+    EXPECT_EQ(twists[k].linear[0], 0.0);
+    EXPECT_EQ(twists[k].angular[2], 0.0);
+  }
+  EXPECT_DOUBLE_EQ(twists[twists.size() - 3].linear[0], records.back().linear);
   bool moved = false;
   for (const auto& t : twists) moved = moved || t.linear[0] != 0.0 || t.angular[2] != 0.0;
   EXPECT_TRUE(moved);
