@@ -101,7 +101,7 @@ void Runtime::cycle(double tick_s, double period_s) {
 
   const double wall_start = now_s();
   const std::int64_t n = summary_.decisions;
-  const Eigen::VectorXd obs = build_observation(envs::navigation::LidarParams{}, readings_, options_.goal_x, options_.goal_y);
+  const Eigen::VectorXd obs = build_observation(maker_.env().sim().lidar(), readings_, options_.goal_x, options_.goal_y);
   const std::uint64_t seed = splitmix64(options_.seed ^ (0x9E3779B97F4A7C15ULL * static_cast<std::uint64_t>(n + 1)));
   Proposal proposal = maker_.decide(obs, options_.explain, seed);
   const double dt = last_command_s_ >= 0.0 ? now - last_command_s_ : period_s;

@@ -55,8 +55,8 @@ struct RuntimeSummary {
   /// Wall-clock latencies (ms): from the cycle's readings to the command sent, and the decision
   /// (policy + explanation) alone.
   std::vector<double> sensor_to_command_ms, decision_ms;
-  /// Wall time (ms) from the last fresh reading's loop-clock stamp to the watchdog's zero command,
-  /// per watchdog stop (loop clock).
+  /// Per watchdog stop between cycles: ms on the loop clock from the stale sensor's last reading
+  /// to the zero command.
   std::vector<double> watchdog_stop_delay_ms;
   LinkStats link;
   std::string target;
