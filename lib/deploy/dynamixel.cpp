@@ -209,6 +209,14 @@ std::optional<Packet> PacketParser::next() {
   }
 }
 
+std::optional<Packet> PacketParser::abandon_partial() {
+  if (pending() == 0) return std::nullopt;
+  ++stats_.truncated;
+  ++stats_.bad_packets;
+  skip(1);
+  return next();
+}
+
 void PacketParser::discard_partial() {
   if (pending() > 0) {
     if (buffer_[start_] == kHeader[0]) {
@@ -244,6 +252,13 @@ std::optional<Status> Master::attempt(std::uint8_t id, std::span<const std::uint
     if (left <= 0.0) break;
     const std::size_t n = port_.read_some(chunk, left);
     parser_.feed(std::span(chunk).first(n));
+  }
+  // Time is up while a truncated packet waits for bytes that will not come: the answer may start
+  // inside it.
+  while (parser_.pending() > 0) {
+    if (std::optional<Packet> reply = parser_.abandon_partial(); reply && reply->id == id) {
+      return Status{reply->error, std::move(reply->params)};
+    }
   }
   ++stats_.timeouts;
   parser_.discard_partial();

@@ -105,7 +105,7 @@ struct ParserStats {
   std::uint64_t bad_packets = 0;   ///< bad CRC, impossible header fields, wrong direction
   std::uint64_t resyncs = 0;       ///< times bytes were skipped to reach the next header
   std::uint64_t skipped = 0;       ///< bytes skipped while resynchronizing
-  std::uint64_t truncated = 0;     ///< partial packets abandoned by discard_partial()
+  std::uint64_t truncated = 0;     ///< partial packets given up on (abandon_partial, discard_partial)
 };
 
 /// Incremental packet parser: bytes go in by feed() in chunks of any size (a packet may be split
@@ -123,6 +123,10 @@ class PacketParser {
   void feed(std::span<const std::uint8_t> bytes);
   /// The next complete packet, or nullopt when more bytes are needed.
   std::optional<Packet> next();
+  /// Gives up on a packet that still waits for bytes (the stream went quiet: it was truncated):
+  /// counts it as truncated, skips its first byte and returns the next complete packet in what is
+  /// buffered, if any (a valid packet that starts inside the truncated one).
+  std::optional<Packet> abandon_partial();
   /// Drops any buffered bytes (counted as truncated when they held the start of a packet).
   void discard_partial();
   /// Bytes buffered and not yet parsed.

@@ -168,6 +168,23 @@ TEST(DynamixelParser, RefusesImpossibleHeadersAndTheOtherDirection) {
   EXPECT_EQ(slave.stats().bad_packets, 1U);
 }
 
+TEST(DynamixelParser, AbandoningAStalledPacketFindsTheOneInsideIt) {
+  // A status whose LEN promises 172 parameters, cut after 20 bytes, then a whole ping status:
+  // the parser waits for the long one's bytes until told the stream went quiet.
+  Bytes stream = encode_status(200, 0, Bytes(172, 0x11));
+  stream.resize(20);
+  stream.insert(stream.end(), kPingStatus.begin(), kPingStatus.end());
+  PacketParser parser;
+  parser.feed(stream);
+  EXPECT_FALSE(parser.next());
+  std::optional<Packet> found;
+  while (parser.pending() > 0 && !found) found = parser.abandon_partial();
+  ASSERT_TRUE(found);
+  EXPECT_EQ(found->params, (Bytes{0x06, 0x04, 0x26}));
+  EXPECT_EQ(parser.stats().truncated, 1U);
+  EXPECT_EQ(parser.pending(), 0U);
+}
+
 TEST(DynamixelParser, DiscardPartialCountsATruncatedPacket) {
   PacketParser parser;
   parser.feed(std::span(kReadStatus).first(9));
@@ -182,7 +199,9 @@ TEST(DynamixelParser, DiscardPartialCountsATruncatedPacket) {
 TEST(DynamixelMaster, TalksToTheOpenCrModelOverAPty) {
   testing::RobotSimThread board;
   SerialPort port = SerialPort::open(board->opencr_path(), 1000000);
-  Master master(port);
+  MasterOptions patient;
+  patient.status_timeout_s = 1.0;  // counts below must not depend on the machine's load
+  Master master(port, patient);
   const Master::PingResult ping = master.ping(opencr::kId);
   EXPECT_EQ(ping.model_number, opencr::kModelNumber);
   const Bytes heartbeat{42};

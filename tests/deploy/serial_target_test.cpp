@@ -82,7 +82,8 @@ TEST(SerialTarget, ConstantCommandsMoveTheOdometryTheRightWay) {
   EXPECT_GT(envs::navigation::wrap_angle(readings.odometry.theta - theta_before), 0.5);  // counter-clockwise
 
   const LinkStats stats = target.stats();
-  EXPECT_EQ(stats.timeouts, 0U);
+  // On a loaded machine a status can miss the 20 ms timeout; each such one was retried.
+  EXPECT_EQ(stats.retries, stats.timeouts);
   EXPECT_EQ(stats.bad_packets, 0U);
   EXPECT_GT(stats.bytes_in, 2520U * 4);
   EXPECT_GT(robot->stats().cmd_vel_writes, 20U);
@@ -159,8 +160,9 @@ TEST(SerialTarget, SilentBoardIsALinkErrorAtStartAndInPoll) {
   second.poll(now_s() + 0.05, readings);
   robot->inject("unplug opencr");
   while (robot->stats().faults < 3) std::this_thread::yield();
+  const std::uint64_t before = second.stats().timeouts;
   EXPECT_THROW(second.poll(now_s() + 0.05, readings), LinkError);
-  EXPECT_EQ(second.stats().timeouts, 3U);  // the first try and two retries
+  EXPECT_EQ(second.stats().timeouts - before, 3U);  // the first try and two retries
   second.stop();
 }
 

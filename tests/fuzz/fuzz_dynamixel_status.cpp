@@ -20,6 +20,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       (void)cpo::deploy::opencr::decode_read_block(packet->params);
     }
   }
+  // The stream goes quiet: what a truncated packet hid is still delivered.
+  while (parser.pending() > 0) {
+    if (parser.abandon_partial()) ++delivered;
+  }
   if (parser.stats().packets != delivered) __builtin_trap();
   parser.discard_partial();
   if (parser.pending() != 0) __builtin_trap();
