@@ -9,6 +9,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <numbers>
 #include <sstream>
 
@@ -134,6 +135,49 @@ FaultCommand parse_fault_command(const std::string& line) {
   }
   if (words.size() > arity) throw bad("nothing after '" + words[arity - 1] + "'");
   return command;
+}
+
+std::vector<double> lidar_unplug_stop_latencies(const std::string& wire_log_text) {
+  struct Event {
+    double t = 0.0;
+    std::string name;
+    int index = -1;
+    bool zero = false;
+    bool unplug_lidar = false;
+  };
+  std::vector<Event> events;
+  std::istringstream in(wire_log_text);
+  int line_no = 0;
+  for (std::string line; std::getline(in, line);) {
+    ++line_no;
+    if (line.empty()) continue;
+    const std::string where = "line " + std::to_string(line_no);
+    try {
+      const json j = json::parse(line);
+      Event e{j.at("t").get<double>(), j.at("event").get<std::string>()};
+      if (e.name == "lidar_packet") e.index = j.at("index").get<int>();
+      if (e.name == "cmd_vel") e.zero = j.at("linear").get<double>() == 0.0 && j.at("angular").get<double>() == 0.0;
+      if (e.name == "fault") e.unplug_lidar = j.at("command").get<std::string>() == "unplug lidar";
+      events.push_back(std::move(e));
+    } catch (const json::exception& error) {
+      throw InputError("<wire log>", where, std::string("a JSON object with t, event and its fields (") + error.what() + ")");
+    }
+  }
+  std::vector<double> latencies;
+  double last_good = -1.0;
+  for (std::size_t i = 0; i < events.size(); ++i) {
+    if (events[i].name == "lidar_packet" && events[i].index == lds01::kPackets - 1) last_good = events[i].t;
+    if (!events[i].unplug_lidar || last_good < 0.0) continue;
+    double latency = std::numeric_limits<double>::infinity();
+    for (const Event& e : events) {
+      if (e.name == "cmd_vel" && e.zero && e.t >= last_good) {
+        latency = e.t - last_good;
+        break;
+      }
+    }
+    latencies.push_back(latency);
+  }
+  return latencies;
 }
 
 RobotSim::RobotSim(const RobotSimOptions& options)

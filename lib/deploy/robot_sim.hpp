@@ -74,6 +74,13 @@ struct RobotSimStats {
   bool reached_goal = false;
 };
 
+/// From a wire log's text: for each `unplug lidar` fault, the seconds from the last good sensor
+/// data before it (the last packet, index 59, of the last complete turn sent) to the first
+/// cmd_vel write with zero linear and angular velocity at or after that packet; +inf when no
+/// such write follows. Lines that are not JSON objects with the expected fields throw
+/// cpo::InputError naming the line.
+std::vector<double> lidar_unplug_stop_latencies(const std::string& wire_log_text);
+
 class RobotSim {
  public:
   /// Validates the options (cpo::InputError naming the flag), builds the episode and opens the
