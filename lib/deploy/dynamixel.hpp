@@ -109,8 +109,9 @@ struct ParserStats {
 };
 
 /// Incremental packet parser: bytes go in by feed() in chunks of any size (a packet may be split
-/// over reads, several may come at once); next() returns the packets in order. It keeps at most
-/// one packet's worth of bytes beyond what it has parsed, never reads outside its buffer, and
+/// over reads, several may come at once); next() returns the packets in order. It holds only the
+/// bytes fed and not yet parsed (a header never makes it wait for more than kMaxLength + 7
+/// bytes), never reads outside its buffer, and
 /// resynchronizes after garbage or a truncated packet: when the bytes at a header do not form a
 /// valid packet (reserved byte, ID, LEN out of bounds, wrong direction, bad CRC) it skips one
 /// byte and looks for the next header, so a valid packet after any garbage is still found.

@@ -169,7 +169,8 @@ TEST(RobotSimApp, FaultsTypedOnStdinAreAppliedAndCountedAndSigtermEndsCleanly) {
   EXPECT_GE(target.lidar_stats().incomplete_turns, 1U);
   EXPECT_GT(readings.scan_count, scans_before + 3);  // back in step
   target.stop();
-
+  // The pty hands the last bytes to the sim's side asynchronously: give them a moment.
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
   EXPECT_EQ(sim.stop(SIGTERM), 0);
   const json stats = json::parse(sim.read_line(5.0)).at("stats");
   EXPECT_EQ(stats.at("faults"), 3);
