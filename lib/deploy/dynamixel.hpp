@@ -105,12 +105,13 @@ struct ParserStats {
   std::uint64_t bad_packets = 0;   ///< bad CRC, impossible header fields, wrong direction
   std::uint64_t resyncs = 0;       ///< times bytes were skipped to reach the next header
   std::uint64_t skipped = 0;       ///< bytes skipped while resynchronizing
-  std::uint64_t truncated = 0;     ///< partial packets abandoned by discard_partial()
+  std::uint64_t truncated = 0;     ///< partial packets given up on (abandon_partial, discard_partial)
 };
 
 /// Incremental packet parser: bytes go in by feed() in chunks of any size (a packet may be split
-/// over reads, several may come at once); next() returns the packets in order. It keeps at most
-/// one packet's worth of bytes beyond what it has parsed, never reads outside its buffer, and
+/// over reads, several may come at once); next() returns the packets in order. It holds only the
+/// bytes fed and not yet parsed (a header never makes it wait for more than kMaxLength + 7
+/// bytes), never reads outside its buffer, and
 /// resynchronizes after garbage or a truncated packet: when the bytes at a header do not form a
 /// valid packet (reserved byte, ID, LEN out of bounds, wrong direction, bad CRC) it skips one
 /// byte and looks for the next header, so a valid packet after any garbage is still found.
@@ -123,6 +124,10 @@ class PacketParser {
   void feed(std::span<const std::uint8_t> bytes);
   /// The next complete packet, or nullopt when more bytes are needed.
   std::optional<Packet> next();
+  /// Gives up on a packet that still waits for bytes (the stream went quiet: it was truncated):
+  /// counts it as truncated, skips its first byte and returns the next complete packet in what is
+  /// buffered, if any (a valid packet that starts inside the truncated one).
+  std::optional<Packet> abandon_partial();
   /// Drops any buffered bytes (counted as truncated when they held the start of a packet).
   void discard_partial();
   /// Bytes buffered and not yet parsed.
