@@ -105,12 +105,14 @@ TEST(DeployCli, BadInputExits2NamingWhatWasWrong) {
   std::ofstream(bad_trace) << "{\"decision\": 0}\n";
   expect_input_error("--replay " + bad_trace, "line 1");
 
-  // Ports that are terminals pass the check (a pseudo-terminal), and reach the lead's factory.
+  // Ports that are terminals pass the check (a pseudo-terminal) and reach the serial target: with
+  // nobody answering on the other side, that is a runtime link failure (exit 1), not bad input.
   int master = -1, slave = -1;
   char name[256];
   ASSERT_EQ(openpty(&master, &slave, name, nullptr, nullptr), 0);
-  expect_input_error(std::string("--target serial --device ") + name + " --lidar " + name + " --goal 1,1",
-                     "serial target is not in this build");
+  const Result silent = run(kDeploy + " --target serial --device " + name + " --lidar " + name + " --goal 1,1");
+  EXPECT_EQ(silent.exit_code, 1) << silent.err;
+  EXPECT_NE(silent.err.find("no OpenCR board answered at ID 200"), std::string::npos) << silent.err;
   close(master);
   close(slave);
 
