@@ -72,14 +72,8 @@ EnvEvaluation evaluate_env_policy(const EnvEvaluationOptions& options) {
     cfs_options.episodes = std::min(options.cfs_episodes, options.eval.episodes);
     cfs_options.seed = options.eval.seed;
     const explain::CfsReport cfs = explain::measure_cfs(*env, *acting.view, *acting.agent, cfs_options, acting.label);
-    if (std::isfinite(cfs.cfs.cfs)) {
-      result.cfs = cfs.cfs.cfs;
-      result.document["cfs"] = cfs.cfs.cfs;
-    } else {
-      result.document["cfs"] = nullptr;
-      result.document["cfs_undefined"] = explain::cfs_undefined_reason(cfs);
-    }
-    result.document["cfs_states"] = cfs.states;
+    if (std::isfinite(cfs.cfs.cfs)) result.cfs = cfs.cfs.cfs;
+    result.document.update(explain::cfs_document_fields(cfs));
   }
   result.document["policy"] = to_string(options.policy);
   result.document["seed"] = options.eval.seed;

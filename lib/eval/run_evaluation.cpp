@@ -169,14 +169,8 @@ RunEvaluation evaluate_run(const RunDir& run, const RunEvaluationOptions& option
     const explain::CfsReport cfs =
         explain::measure_cfs(*env, *view, acting, cfs_options, explain::to_string(options.explainer) + ":" + run.root.string(),
                              post_hoc ? &*post_hoc : nullptr);
-    if (std::isfinite(cfs.cfs.cfs)) {
-      result.cfs = cfs.cfs.cfs;
-      result.document["cfs"] = cfs.cfs.cfs;
-    } else {
-      result.document["cfs"] = nullptr;
-      result.document["cfs_undefined"] = explain::cfs_undefined_reason(cfs);
-    }
-    result.document["cfs_states"] = cfs.states;
+    if (std::isfinite(cfs.cfs.cfs)) result.cfs = cfs.cfs.cfs;
+    result.document.update(explain::cfs_document_fields(cfs));
     result.document["attribution"] = explain::attribution_to_json(cfs.policy);
   }
   result.document["explainer"] = explain::to_string(options.explainer);

@@ -172,9 +172,15 @@ scm::Scm ground_truth_scm(const rl::Env& env) {
   return scm::load_scm(*spec, "<ground truth of " + env.spec().name + ">");
 }
 
-std::string cfs_undefined_reason(const CfsReport& report) {
-  return "the reference controller's causal effects are zero at all " + std::to_string(report.states) +
-         " states measured (CFS divides by their norm)";
+nlohmann::json cfs_document_fields(const CfsReport& report) {
+  nlohmann::json fields = {{"cfs", nullptr}, {"cfs_states", report.states}};
+  if (std::isfinite(report.cfs.cfs)) {
+    fields["cfs"] = report.cfs.cfs;
+  } else {
+    fields["cfs_undefined"] = "the reference controller's causal effects are zero at all " +
+                              std::to_string(report.states) + " states measured (CFS divides by their norm)";
+  }
+  return fields;
 }
 
 CfsReport measure_cfs(rl::Env& env, const ExplainPolicy& policy, Agent& agent, const CfsRunOptions& options,

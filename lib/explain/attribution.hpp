@@ -99,8 +99,9 @@ struct CfsReport {
 /// agent's observation) instead of the causal effects; E_SCM is the causal extraction either way.
 /// When E_SCM is zero at every visited state, CFS is undefined: cfs.cfs is NaN (the callers
 /// write it as null with the reason, cfs_undefined_reason).
-/// Why a CfsReport's CFS is undefined (NaN), for the JSON documents that carry it.
-std::string cfs_undefined_reason(const CfsReport& report);
+/// The evaluation document's CFS fields of `report`: "cfs" (null when undefined, with
+/// "cfs_undefined" saying why) and "cfs_states".
+nlohmann::json cfs_document_fields(const CfsReport& report);
 
 CfsReport measure_cfs(rl::Env& env, const ExplainPolicy& policy, Agent& agent, const CfsRunOptions& options,
                       const std::string& source, const PostHocExplainer* post_hoc = nullptr);
