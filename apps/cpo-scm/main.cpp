@@ -72,12 +72,14 @@ int main(int argc, char** argv) {
   fit_cmd->add_option("--epochs", fit.fit.mlp_epochs, "passes over the data per mlp mechanism")->check(cpo::integer_at_least(1));
   fit_cmd->add_option("--lr", fit.fit.mlp_learning_rate, "Adam learning rate for mlp mechanisms")->check(cpo::number_above(0));
 
-  CLI::App* learn_cmd = app.add_subcommand("learn", "Learn a graph from a CSV table (NOTEARS) and fit its mechanisms");
+  CLI::App* learn_cmd = app.add_subcommand("learn", "Learn a graph from a CSV table (NOTEARS, NOTEARS-MLP) and fit its mechanisms");
   LearnQuery learn;
   learn_cmd->add_option("--data", learn.data, "CSV table, one column per variable")->required();
-  learn_cmd->add_option("--method", learn.method, "notears (linear SEM; the MLP variant is not implemented yet)");
-  learn_cmd->add_option("--lambda1", learn.lambda1, "L1 weight on the edge weights");
-  learn_cmd->add_option("--threshold", learn.threshold, "edges with |weight| below this are dropped");
+  learn_cmd->add_option("--method", learn.method, "notears (linear SEM) | notears-mlp (one MLP per variable)");
+  learn_cmd->add_option("--lambda1", learn.lambda1, "L1 weight on the edge weights (default 0.1; notears-mlp 0.01, on its first layer)");
+  learn_cmd->add_option("--threshold", learn.threshold, "edges with |weight| (notears-mlp: first-layer L2 norm) below this are dropped");
+  learn_cmd->add_option("--hidden", learn.hidden, "notears-mlp: hidden layer widths (default 10), e.g. 10 or 10,10")->delimiter(',');
+  learn_cmd->add_option("--lambda2", learn.lambda2, "notears-mlp: L2 weight on the networks' weights (default 0.01)");
   learn_cmd->add_flag("--standardize", learn.standardize, "scale columns to unit variance (default: centre only)");
   learn_cmd->add_option("--forbid", learn.forbid, "FROM->TO an edge that must not be learned; * = every column (repeatable)");
   learn_cmd->add_option("--require", learn.require, "FROM->TO an edge that must be in the graph (repeatable)");

@@ -271,6 +271,19 @@ struct TapeOps {
       case Op::broadcast_rows:
         accumulate(tape, n.a, g.colwise().sum());
         return;
+      case Op::block_matmul: {
+        const Matrix& x = value(tape, n.a);
+        const Matrix& w = value(tape, n.b);
+        const Index in = n.i0, out = n.i1, groups = w.rows() / in;
+        Matrix* dx = dense_grad(tape, n.a);
+        Matrix* dw = dense_grad(tape, n.b);
+        for (Index k = 0; k < groups; ++k) {
+          const auto gk = g.middleCols(k * out, out);
+          if (dx) dx->middleCols(k * in, in).noalias() += gk * w.middleRows(k * in, in).transpose();
+          if (dw) dw->middleRows(k * in, in).noalias() += x.middleCols(k * in, in).transpose() * gk;
+        }
+        return;
+      }
     }
   }
 
@@ -502,6 +515,21 @@ Var clamp(Var a, double lo, double hi) {
 Var broadcast_rows(Var row, Index rows) {
   require(row.rows() == 1 && rows >= 0, "broadcast_rows", "operand must be one row, got " + shape(row.value()));
   return unary(Op::broadcast_rows, row, [rows](Node& n, const Matrix& x) { n.value = x.replicate(rows, 1); });
+}
+
+Var block_matmul(Var x, Var weight, Index groups) {
+  const Matrix& xv = x.value();
+  const Matrix& w = weight.value();
+  require(groups >= 1 && w.rows() % groups == 0 && xv.cols() == w.rows(), "block_matmul",
+          "input " + shape(xv) + " and weight " + shape(w) + " do not split into " + std::to_string(groups) + " groups");
+  return binary(Op::block_matmul, x, weight, [groups](Node& n, const Matrix& a, const Matrix& b) {
+    const Index in = b.rows() / groups, out = b.cols();
+    n.i0 = in;
+    n.i1 = out;
+    n.value.resize(a.rows(), groups * out);
+    for (Index k = 0; k < groups; ++k)
+      n.value.middleCols(k * out, out).noalias() = a.middleCols(k * in, in) * b.middleRows(k * in, in);
+  });
 }
 
 }  // namespace cpo::nn

@@ -49,7 +49,7 @@ enum class Op : std::uint8_t {
   constant, parameter, matmul, transpose, linear, add_bias, add, sub, mul, div, scale,
   add_scalar, neg, tanh, sigmoid, relu, exp, log, softplus, square, sqrt, sum, mean,
   rowwise_sum, colwise_sum, rowwise_mean, colwise_mean, concat_cols, concat_rows, slice_cols,
-  slice_rows, log_softmax, gather, minimum, maximum, clamp, broadcast_rows
+  slice_rows, log_softmax, gather, minimum, maximum, clamp, broadcast_rows, block_matmul
 };
 
 class Tape {
@@ -162,6 +162,11 @@ Var maximum(Var a, Var b);
 Var clamp(Var a, double lo, double hi);
 /// Repeats the 1 x K row `row` n times -> n x K (e.g. a state-independent log-std).
 Var broadcast_rows(Var row, Index n);
+/// `groups` independent products side by side (a locally connected layer): x is N x (G·I) and
+/// weight (G·I) x O; block g of the N x (G·O) result is x's columns g·I .. g·I+I-1 times
+/// weight's rows g·I .. g·I+I-1. One small network per group without the zeros of a
+/// block-diagonal matmul (NOTEARS-MLP's per-variable layers).
+Var block_matmul(Var x, Var weight, Index groups);
 
 inline Var operator+(Var a, Var b) { return add(a, b); }
 inline Var operator-(Var a, Var b) { return sub(a, b); }

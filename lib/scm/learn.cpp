@@ -13,6 +13,7 @@
 #include "core/error.hpp"
 #include "core/json.hpp"
 #include "scm/graph.hpp"
+#include "scm/learn_detail.hpp"
 
 namespace cpo::scm {
 
@@ -130,12 +131,16 @@ BoundedLbfgsResult minimize_bounded(const std::function<double(const Eigen::Vect
 // ---------------------------------------------------------------------------------------------
 // NOTEARS
 
+double trace_exp_acyclicity(const Eigen::MatrixXd& a, Eigen::MatrixXd* gradient, const Eigen::MatrixXd& required) {
+  const Eigen::MatrixXd e = required.size() > 0 ? (a + required).exp().eval() : a.exp().eval();
+  if (gradient != nullptr) *gradient = e.transpose();
+  return e.trace() - static_cast<double>(a.rows());
+}
+
 double notears_acyclicity(const Eigen::MatrixXd& w, Eigen::MatrixXd* gradient, const Eigen::MatrixXd& required) {
-  Eigen::MatrixXd a = w.cwiseProduct(w);
-  if (required.size() > 0) a += required;
-  const Eigen::MatrixXd e = a.exp();
-  if (gradient != nullptr) *gradient = 2.0 * e.transpose().cwiseProduct(w);
-  return e.trace() - static_cast<double>(w.rows());
+  const double h = trace_exp_acyclicity(w.cwiseProduct(w), gradient, required);
+  if (gradient != nullptr) *gradient = 2.0 * gradient->cwiseProduct(w);
+  return h;
 }
 
 double notears_loss(const Eigen::MatrixXd& covariance, const Eigen::MatrixXd& w, Eigen::MatrixXd* gradient) {
@@ -143,6 +148,43 @@ double notears_loss(const Eigen::MatrixXd& covariance, const Eigen::MatrixXd& w,
   const Eigen::MatrixXd s_r = covariance * residual_map;
   if (gradient != nullptr) *gradient = -s_r;
   return 0.5 * residual_map.cwiseProduct(s_r).sum();  // ½ tr((I−W)ᵀ S (I−W))
+}
+
+AugmentedLagrangianResult augmented_lagrangian(
+    const std::function<double(const Eigen::VectorXd&, Eigen::VectorXd&)>& score,
+    const std::function<double(const Eigen::VectorXd&, Eigen::VectorXd*)>& acyclicity, const Eigen::VectorXd& x0,
+    const Eigen::VectorXd& lower, const Eigen::VectorXd& upper, const NotearsOptions& options) {
+  double rho = 1.0, alpha = 0.0, h = std::numeric_limits<double>::infinity();
+  Eigen::VectorXd g_h;
+  const auto objective = [&](const Eigen::VectorXd& x, Eigen::VectorXd& gradient) {
+    const double value = score(x, gradient);
+    const double h_value = acyclicity(x, &g_h);
+    gradient += (rho * h_value + alpha) * g_h;
+    return value + 0.5 * rho * h_value * h_value + alpha * h_value;
+  };
+  AugmentedLagrangianResult result;
+  result.x = x0.cwiseMax(lower).cwiseMin(upper);
+  for (int outer = 0; outer < options.max_outer; ++outer) {
+    Eigen::VectorXd x_new;
+    double h_new = h;
+    while (rho < options.rho_max) {
+      const BoundedLbfgsResult solved = minimize_bounded(objective, result.x, lower, upper, options.inner);
+      result.inner_iterations += solved.iterations;
+      x_new = solved.x;
+      h_new = acyclicity(x_new, nullptr);
+      if (h_new > 0.25 * h) rho *= 10.0;
+      else break;
+    }
+    if (x_new.size() == 0) break;  // rho_max reached before a subproblem ran
+    result.x = std::move(x_new);
+    h = h_new;
+    alpha += rho * h;
+    result.outer_iterations = outer + 1;
+    if (h <= options.h_tol || rho >= options.rho_max) break;
+  }
+  result.h = acyclicity(result.x, nullptr);
+  result.rho = rho;
+  return result;
 }
 
 namespace {
@@ -182,10 +224,11 @@ std::vector<std::pair<int, int>> cycle_of(const Eigen::MatrixXd& w) {
 
 }  // namespace
 
-NotearsResult notears_linear(const Eigen::MatrixXd& data, const NotearsOptions& options,
-                             const EdgeConstraints& constraints) {
+namespace detail {
+
+Eigen::MatrixXd preprocess(const Eigen::MatrixXd& data, const NotearsOptions& options, const char* method) {
   const Eigen::Index n = data.rows(), d = data.cols();
-  if (n < 2) throw std::invalid_argument("notears_linear needs at least 2 rows");
+  if (n < 2) throw std::invalid_argument(std::string(method) + " needs at least 2 rows");
   Eigen::MatrixXd x = data.rowwise() - data.colwise().mean();
   if (options.standardize) {
     for (Eigen::Index j = 0; j < d; ++j) {
@@ -193,76 +236,32 @@ NotearsResult notears_linear(const Eigen::MatrixXd& data, const NotearsOptions& 
       if (sd > 0.0) x.col(j) /= sd;
     }
   }
-  const Eigen::MatrixXd covariance = x.transpose() * x / static_cast<double>(n);
-  const Eigen::Index dd = d * d;
-  // w = [W⁺; W⁻] column-major, W = W⁺ − W⁻; bounds [0, ∞) except the diagonal and forbidden
-  // edges, fixed at 0. Required edges: free, unpenalized, and in h at full strength.
-  Eigen::VectorXd lower = Eigen::VectorXd::Zero(2 * dd);
-  Eigen::VectorXd upper = Eigen::VectorXd::Constant(2 * dd, std::numeric_limits<double>::infinity());
-  Eigen::MatrixXd penalty = Eigen::MatrixXd::Constant(d, d, options.lambda1);
-  Eigen::MatrixXd required = Eigen::MatrixXd::Zero(d, d);
+  return x;
+}
+
+ConstraintMasks constraint_masks(Eigen::Index d, const EdgeConstraints& constraints, const char* method) {
+  ConstraintMasks masks{Eigen::MatrixXd::Zero(d, d), Eigen::MatrixXd::Zero(d, d)};
   const auto check = [&](const std::pair<int, int>& edge) {
     if (edge.first < 0 || edge.second < 0 || edge.first >= d || edge.second >= d || edge.first == edge.second)
-      throw std::invalid_argument("notears_linear: a constraint edge outside the d columns or a self-loop");
-    return edge.first + edge.second * d;  // column-major index of W(from, to)
+      throw std::invalid_argument(std::string(method) + ": a constraint edge outside the d columns or a self-loop");
   };
-  for (Eigen::Index i = 0; i < d; ++i) upper(i + i * d) = upper(dd + i + i * d) = 0.0;
   for (const auto& edge : constraints.forbidden) {
-    const Eigen::Index k = check(edge);
-    upper(k) = upper(dd + k) = 0.0;
+    check(edge);
+    masks.forbidden(edge.first, edge.second) = 1.0;
   }
   for (const auto& edge : constraints.required) {
     check(edge);
-    required(edge.first, edge.second) = 1.0;
-    penalty(edge.first, edge.second) = 0.0;
+    masks.required(edge.first, edge.second) = 1.0;
   }
-  const auto to_matrix = [&](const Eigen::VectorXd& w) {
-    return (Eigen::Map<const Eigen::MatrixXd>(w.data(), d, d) - Eigen::Map<const Eigen::MatrixXd>(w.data() + dd, d, d)).eval();
-  };
-  const Eigen::VectorXd penalty_flat = Eigen::Map<const Eigen::VectorXd>(penalty.data(), dd);
+  return masks;
+}
 
-  double rho = 1.0, alpha = 0.0, h = std::numeric_limits<double>::infinity();
-  const auto objective = [&](const Eigen::VectorXd& w, Eigen::VectorXd& gradient) {
-    const Eigen::MatrixXd matrix = to_matrix(w);
-    Eigen::MatrixXd g_loss, g_h;
-    const double loss = notears_loss(covariance, matrix, &g_loss);
-    const double h_value = notears_acyclicity(matrix, &g_h, required);
-    const Eigen::MatrixXd smooth = g_loss + (rho * h_value + alpha) * g_h;
-    const Eigen::Map<const Eigen::VectorXd> smooth_flat(smooth.data(), dd);
-    gradient.resize(2 * dd);
-    gradient.head(dd) = smooth_flat + penalty_flat;
-    gradient.tail(dd) = -smooth_flat + penalty_flat;
-    return loss + 0.5 * rho * h_value * h_value + alpha * h_value +
-           penalty_flat.dot(w.head(dd) + w.tail(dd));
-  };
-
-  NotearsResult result;
-  Eigen::VectorXd w_est = Eigen::VectorXd::Zero(2 * dd);
-  for (int outer = 0; outer < options.max_outer; ++outer) {
-    Eigen::VectorXd w_new;
-    double h_new = h;
-    while (rho < options.rho_max) {
-      const BoundedLbfgsResult solved = minimize_bounded(objective, w_est, lower, upper, options.inner);
-      result.inner_iterations += solved.iterations;
-      w_new = solved.x;
-      h_new = notears_acyclicity(to_matrix(w_new), nullptr, required);
-      if (h_new > 0.25 * h) rho *= 10.0;
-      else break;
-    }
-    if (w_new.size() == 0) break;  // rho_max reached before a subproblem ran
-    w_est = w_new;
-    h = h_new;
-    alpha += rho * h;
-    result.outer_iterations = outer + 1;
-    if (h <= options.h_tol || rho >= options.rho_max) break;
-  }
-  result.raw = to_matrix(w_est);
-  result.h = notears_acyclicity(result.raw, nullptr, required);
-  result.rho = rho;
+void finish_graph(NotearsResult& result, const Eigen::MatrixXd& required, double threshold) {
+  const Eigen::Index d = result.raw.rows();
   result.weights = result.raw;
   for (Eigen::Index j = 0; j < d; ++j)
     for (Eigen::Index i = 0; i < d; ++i)
-      if (required(i, j) == 0.0 && std::abs(result.weights(i, j)) < options.threshold) result.weights(i, j) = 0.0;
+      if (required(i, j) == 0.0 && std::abs(result.weights(i, j)) < threshold) result.weights(i, j) = 0.0;
   // Required edges stay even at weight 0 (a tiny marker keeps them in the graph).
   for (Eigen::Index j = 0; j < d; ++j)
     for (Eigen::Index i = 0; i < d; ++i)
@@ -274,10 +273,63 @@ NotearsResult notears_linear(const Eigen::MatrixXd& data, const NotearsOptions& 
       if (required(from, to) == 0.0 &&
           (weakest.first < 0 || std::abs(result.weights(from, to)) < std::abs(result.weights(weakest.first, weakest.second))))
         weakest = {from, to};
-    if (weakest.first < 0) throw std::logic_error("notears_linear: the required edges form a cycle");
+    if (weakest.first < 0) throw std::logic_error("notears: the required edges form a cycle");
     result.weights(weakest.first, weakest.second) = 0.0;
     result.broken.push_back(weakest);
   }
+}
+
+}  // namespace detail
+
+NotearsResult notears_linear(const Eigen::MatrixXd& data, const NotearsOptions& options,
+                             const EdgeConstraints& constraints) {
+  const Eigen::MatrixXd x = detail::preprocess(data, options, "notears_linear");
+  const Eigen::Index n = x.rows(), d = x.cols();
+  const Eigen::MatrixXd covariance = x.transpose() * x / static_cast<double>(n);
+  const Eigen::Index dd = d * d;
+  const detail::ConstraintMasks masks = detail::constraint_masks(d, constraints, "notears_linear");
+  // w = [W⁺; W⁻] column-major, W = W⁺ − W⁻; bounds [0, ∞) except the diagonal and forbidden
+  // edges, fixed at 0. Required edges: free, unpenalized, and in h at full strength.
+  Eigen::VectorXd lower = Eigen::VectorXd::Zero(2 * dd);
+  Eigen::VectorXd upper = Eigen::VectorXd::Constant(2 * dd, std::numeric_limits<double>::infinity());
+  Eigen::MatrixXd penalty = Eigen::MatrixXd::Constant(d, d, options.lambda1);
+  for (Eigen::Index j = 0; j < d; ++j)
+    for (Eigen::Index i = 0; i < d; ++i) {
+      if (i == j || masks.forbidden(i, j) != 0.0) upper(i + j * d) = upper(dd + i + j * d) = 0.0;
+      if (masks.required(i, j) != 0.0) penalty(i, j) = 0.0;
+    }
+  const auto to_matrix = [&](const Eigen::VectorXd& w) {
+    return (Eigen::Map<const Eigen::MatrixXd>(w.data(), d, d) - Eigen::Map<const Eigen::MatrixXd>(w.data() + dd, d, d)).eval();
+  };
+  const Eigen::VectorXd penalty_flat = Eigen::Map<const Eigen::VectorXd>(penalty.data(), dd);
+  const auto score = [&](const Eigen::VectorXd& w, Eigen::VectorXd& gradient) {
+    Eigen::MatrixXd g_loss;
+    const double loss = notears_loss(covariance, to_matrix(w), &g_loss);
+    const Eigen::Map<const Eigen::VectorXd> g_flat(g_loss.data(), dd);
+    gradient.resize(2 * dd);
+    gradient.head(dd) = g_flat + penalty_flat;
+    gradient.tail(dd) = -g_flat + penalty_flat;
+    return loss + penalty_flat.dot(w.head(dd) + w.tail(dd));
+  };
+  const auto acyclicity = [&](const Eigen::VectorXd& w, Eigen::VectorXd* gradient) {
+    if (gradient == nullptr) return notears_acyclicity(to_matrix(w), nullptr, masks.required);
+    Eigen::MatrixXd g_h;
+    const double h = notears_acyclicity(to_matrix(w), &g_h, masks.required);
+    const Eigen::Map<const Eigen::VectorXd> g_flat(g_h.data(), dd);
+    gradient->resize(2 * dd);
+    gradient->head(dd) = g_flat;
+    gradient->tail(dd) = -g_flat;
+    return h;
+  };
+  const AugmentedLagrangianResult solved =
+      augmented_lagrangian(score, acyclicity, Eigen::VectorXd::Zero(2 * dd), lower, upper, options);
+  NotearsResult result;
+  result.raw = to_matrix(solved.x);
+  result.h = solved.h;
+  result.rho = solved.rho;
+  result.outer_iterations = solved.outer_iterations;
+  result.inner_iterations = solved.inner_iterations;
+  detail::finish_graph(result, masks.required, options.threshold);
   return result;
 }
 
@@ -304,6 +356,14 @@ GraphAccuracy graph_accuracy(const std::vector<Edge>& truth, const std::vector<E
 
 // ---------------------------------------------------------------------------------------------
 // learn_scm
+
+std::optional<LearnMethod> learn_method_from_name(const std::string& name) {
+  if (name == "notears") return LearnMethod::notears;
+  if (name == "notears-mlp") return LearnMethod::notears_mlp;
+  return std::nullopt;
+}
+
+std::string to_string(LearnMethod method) { return method == LearnMethod::notears_mlp ? "notears-mlp" : "notears"; }
 
 namespace {
 
@@ -399,7 +459,8 @@ LearnResult learn_scm(const Table& data, const std::optional<Scm>& roles, const 
   constraints.forbidden.insert(constraints.forbidden.end(), forbidden.begin(), forbidden.end());
   constraints.required.assign(required.begin(), required.end());
 
-  result.notears = notears_linear(data.values, options.notears, constraints);
+  result.notears = options.method == LearnMethod::notears_mlp ? notears_mlp(data.values, options.mlp, constraints)
+                                                              : notears_linear(data.values, options.notears, constraints);
 
   // The spec: the columns as variables (roles from the template), the learned edges, fitted
   // mechanisms. Edges are listed by target in column order, then by source.
@@ -427,6 +488,18 @@ LearnResult learn_scm(const Table& data, const std::optional<Scm>& roles, const 
       if (result.notears.weights(from, to) != 0.0)
         scm.edges.emplace_back(data.columns[static_cast<std::size_t>(from)], data.columns[static_cast<std::size_t>(to)]);
   validate_scm(scm, "<learned graph>");
+  if (options.method == LearnMethod::notears_mlp && options.mlp_mechanisms) {
+    // Nonlinear mechanisms for what the MLP found nonlinear: continuous variables with parents.
+    for (const Variable& variable : scm.variables) {
+      if (variable.kind != VariableKind::continuous || parents_of(scm, variable.name).empty()) continue;
+      Mechanism mechanism;
+      mechanism.type = MechanismType::mlp;
+      mechanism.parents = parents_of(scm, variable.name);
+      mechanism.hidden = options.mlp.hidden;
+      mechanism.activation = nn::Activation::tanh;
+      scm.mechanisms[variable.name] = std::move(mechanism);
+    }
+  }
   FitResult fitted = fit(scm, data, options.fit, data_file);
   scm = std::move(fitted.scm);
   result.fit = std::move(fitted.summary);

@@ -4,8 +4,12 @@
 /// 1/(2n)‖X − XW‖² + λ1‖W‖₁ subject to h(W) = tr(e^{W∘W}) − d = 0, by the augmented Lagrangian
 /// with W = W⁺ − W⁻ (W± ≥ 0) and a bounded quasi-Newton inner solver; background knowledge as
 /// forbidden edges (bounds fixed at 0) and required edges (kept, unpenalized, in h). The
-/// mechanisms of the learned graph are then fit by scm::fit. docs/scm-format.md "Learning a graph".
+/// mechanisms of the learned graph are then fit by scm::fit. NOTEARS-MLP (Zheng, Dan, Aragam,
+/// Ravikumar & Xing 2020; learn_mlp.cpp): one MLP per variable on the nn engine, the L2 norms of
+/// the first layer's weights per input as the adjacency, the same h on them, the same driver.
+/// docs/scm-format.md "Learning a graph".
 #include <Eigen/Core>
+#include <cstdint>
 #include <functional>
 #include <optional>
 #include <string>
@@ -45,6 +49,9 @@ BoundedLbfgsResult minimize_bounded(const std::function<double(const Eigen::Vect
 /// R (0/1, or empty for none) is the adjacency of the required edges: they take part in
 /// acyclicity at full strength whatever their weight. h = 0 iff W's graph with R is acyclic.
 double notears_acyclicity(const Eigen::MatrixXd& w, Eigen::MatrixXd* gradient, const Eigen::MatrixXd& required = {});
+/// h on a nonnegative matrix directly: tr(exp(A + R)) − d and (when `gradient` is non-null)
+/// d h / d A = exp(A + R)ᵀ. notears_acyclicity(W) is this at A = W∘W.
+double trace_exp_acyclicity(const Eigen::MatrixXd& a, Eigen::MatrixXd* gradient, const Eigen::MatrixXd& required = {});
 /// The least-squares loss 1/(2n)‖X − XW‖²_F computed from S = XᵀX/n as ½ tr((I−W)ᵀ S (I−W)),
 /// and its gradient −S(I − W).
 double notears_loss(const Eigen::MatrixXd& covariance, const Eigen::MatrixXd& w, Eigen::MatrixXd* gradient);
@@ -59,6 +66,20 @@ struct NotearsOptions {
   /// threshold then applies to standardized weights).
   bool standardize = false;
   BoundedLbfgsOptions inner;
+};
+
+/// NOTEARS-MLP's own settings beside the shared ones. Defaults are the reference's example
+/// (notears/nonlinear.py): hidden [10], λ1 = λ2 = 0.01.
+struct NotearsMlpOptions {
+  static NotearsOptions mlp_defaults() {
+    NotearsOptions options;
+    options.lambda1 = 0.01;
+    return options;
+  }
+  NotearsOptions notears = mlp_defaults();  ///< λ1 (0.01) on the first layer, threshold (on its L2 norms), driver
+  std::vector<int> hidden = {10};  ///< hidden widths of each variable's network (sigmoid after each)
+  double lambda2 = 0.01;           ///< ½λ2 · squared L2 norm of every weight (not the biases)
+  std::uint64_t seed = 1;          ///< the networks' initialization
 };
 
 /// Background knowledge over the d columns, as (from, to) column indices.
@@ -84,6 +105,34 @@ struct NotearsResult {
 NotearsResult notears_linear(const Eigen::MatrixXd& data, const NotearsOptions& options,
                              const EdgeConstraints& constraints = {});
 
+/// NOTEARS-MLP on the rows x d matrix `data` (preprocessed as notears_linear does). Variable j
+/// is predicted by x·W1_jᵀ + b1_j → sigmoid → (per-variable linear layers, sigmoid between) → 1
+/// output; W1 = W1⁺ − W1⁻ with W1± ≥ 0 (the column of x_j itself and forbidden inputs fixed
+/// at 0). Minimizes 1/(2n)‖X − f(X)‖² + ½λ2 Σ‖weights‖² + λ1 Σ(W1⁺ + W1⁻) subject to
+/// h(A) = tr(e^A) − d = 0 with A(i, j) = Σ_k W1_j(k, i)², by the same augmented Lagrangian and
+/// inner solver as notears_linear. `weights`/`raw` hold √A(i, j) (the L2 norm over the hidden
+/// units of the input i of variable j's network), thresholded and made acyclic as the linear
+/// method does. Deterministic for a given options.seed.
+NotearsResult notears_mlp(const Eigen::MatrixXd& data, const NotearsMlpOptions& options,
+                          const EdgeConstraints& constraints = {});
+
+/// The augmented-Lagrangian driver both methods share (the reference's dual ascent): minimize
+/// score(x) + ½ρh(x)² + αh(x) over the box [lower, upper] by minimize_bounded from the previous
+/// solution, ρ ×10 until h falls below a quarter of its last value, then α += ρh; stop at
+/// h ≤ h_tol, ρ ≥ rho_max or max_outer steps. `score` and `acyclicity` return their value and
+/// write their gradient in x (acyclicity's only when the pointer is non-null).
+struct AugmentedLagrangianResult {
+  Eigen::VectorXd x;
+  double h = 0.0;
+  double rho = 0.0;
+  int outer_iterations = 0;
+  int inner_iterations = 0;
+};
+AugmentedLagrangianResult augmented_lagrangian(
+    const std::function<double(const Eigen::VectorXd&, Eigen::VectorXd&)>& score,
+    const std::function<double(const Eigen::VectorXd&, Eigen::VectorXd*)>& acyclicity, const Eigen::VectorXd& x0,
+    const Eigen::VectorXd& lower, const Eigen::VectorXd& upper, const NotearsOptions& options);
+
 /// How an estimated graph compares with the truth, as NOTEARS's count_accuracy counts: SHD =
 /// extra + missing adjacencies + reversed edges (structural_hamming_distance), TPR = correctly
 /// oriented edges / true edges, FDR = (reversed + extra) / predicted edges.
@@ -99,9 +148,19 @@ struct GraphAccuracy {
 };
 GraphAccuracy graph_accuracy(const std::vector<Edge>& truth, const std::vector<Edge>& estimate);
 
+enum class LearnMethod { notears, notears_mlp };
+/// "notears" | "notears-mlp"; nullopt for anything else (callers name the flag or JSON path).
+std::optional<LearnMethod> learn_method_from_name(const std::string& name);
+std::string to_string(LearnMethod method);
+
 /// What `cpo-scm learn` asks for.
 struct LearnOptions {
-  NotearsOptions notears;
+  LearnMethod method = LearnMethod::notears;
+  NotearsOptions notears;  ///< the linear method's settings
+  NotearsMlpOptions mlp;   ///< notears-mlp's (its own λ1, threshold and driver settings)
+  /// notears-mlp: declare an mlp mechanism (hidden = mlp.hidden, tanh) for every continuous
+  /// variable with parents, so scm::fit fits nonlinear mechanisms; false fits linear ones.
+  bool mlp_mechanisms = true;
   /// "FROM->TO" with FROM and TO columns of the data or "*" (every column), e.g. "*->district"
   /// (nothing causes district). A forbidden edge's weight is held at 0.
   std::vector<std::string> forbid;

@@ -238,19 +238,32 @@ QueryResult fit_query(const FitQuery& query) {
 }
 
 QueryResult learn_query(const LearnQuery& query) {
-  if (query.method != "notears")
-    throw InputError(kCommandLine, "--method", "notears (the MLP variant is not implemented yet), not \"" + query.method + "\"");
-  if (!(query.lambda1 >= 0.0)) throw InputError(kCommandLine, "--lambda1", "a number >= 0");
+  const std::optional<LearnMethod> method = learn_method_from_name(query.method);
+  if (!method) throw InputError(kCommandLine, "--method", "notears or notears-mlp, not \"" + query.method + "\"");
+  const bool mlp = *method == LearnMethod::notears_mlp;
+  LearnOptions options;
+  options.method = *method;
+  NotearsOptions& notears = mlp ? options.mlp.notears : options.notears;
+  if (query.lambda1) notears.lambda1 = *query.lambda1;
+  if (!(notears.lambda1 >= 0.0)) throw InputError(kCommandLine, "--lambda1", "a number >= 0");
   if (!(query.threshold >= 0.0)) throw InputError(kCommandLine, "--threshold", "a number >= 0");
+  notears.threshold = query.threshold;
+  notears.standardize = query.standardize;
+  if (!mlp && !query.hidden.empty()) throw InputError(kCommandLine, "--hidden", "--method notears-mlp (the linear method has no hidden layers)");
+  if (!mlp && query.lambda2) throw InputError(kCommandLine, "--lambda2", "--method notears-mlp (the linear method has no L2 term)");
+  if (!query.hidden.empty()) {
+    for (const int width : query.hidden)
+      if (width < 1) throw InputError(kCommandLine, "--hidden", "hidden widths >= 1, e.g. --hidden 10 or --hidden 10,10");
+    options.mlp.hidden = query.hidden;
+  }
+  if (query.lambda2) options.mlp.lambda2 = *query.lambda2;
+  if (!(options.mlp.lambda2 >= 0.0)) throw InputError(kCommandLine, "--lambda2", "a number >= 0");
+  options.mlp.seed = query.seed;
   const Table data = read_csv(query.data);
   std::optional<Scm> roles;
   if (!query.roles.empty()) roles = load_scm_file(query.roles);
   std::optional<Scm> truth;
   if (!query.truth.empty()) truth = load_scm_file(query.truth);
-  LearnOptions options;
-  options.notears.lambda1 = query.lambda1;
-  options.notears.threshold = query.threshold;
-  options.notears.standardize = query.standardize;
   options.forbid = query.forbid;
   options.require = query.require;
   options.fit.seed = query.seed;
@@ -264,7 +277,7 @@ QueryResult learn_query(const LearnQuery& query) {
                  {"rows", data.values.rows()},
                  {"variables", data.columns.size()},
                  {"edges", edges_json(learned.scm.edges)},
-                 {"lambda1", query.lambda1},
+                 {"lambda1", notears.lambda1},
                  {"threshold", query.threshold},
                  {"standardize", query.standardize},
                  {"h", learned.notears.h},
@@ -274,8 +287,13 @@ QueryResult learn_query(const LearnQuery& query) {
                  {"broken_cycles", broken},
                  {"not_in_template", json(learned.not_in_template)},
                  {"template_only", json(learned.template_only)}};
+  if (mlp) {
+    result["hidden"] = options.mlp.hidden;
+    result["lambda2"] = options.mlp.lambda2;
+  }
   std::string text = "wrote " + query.out + ": " + std::to_string(learned.scm.edges.size()) + " edges over " +
-                     std::to_string(data.columns.size()) + " variables (NOTEARS, lambda1 " + format_number(query.lambda1) +
+                     std::to_string(data.columns.size()) + " variables (" + (mlp ? "NOTEARS-MLP" : "NOTEARS") +
+                     ", lambda1 " + format_number(notears.lambda1) +
                      ", threshold " + format_number(query.threshold) + ", h " + format_number(learned.notears.h) + ")\n";
   if (truth) {
     const GraphAccuracy accuracy = graph_accuracy(truth->edges, learned.scm.edges);

@@ -93,23 +93,26 @@ struct FitQuery {
 };
 QueryResult fit_query(const FitQuery& query);
 
-/// learn: a graph learned from the CSV table `data` by NOTEARS (scm/learn.hpp), its mechanisms
-/// fit, written to `out` as a spec: {"out", "method", "rows", "variables", "edges", "lambda1",
-/// "threshold", "standardize", "h", "rho", "outer_iterations", "inner_iterations",
-/// "broken_cycles", "not_in_template", "template_only", "accuracy" (with `truth`: {"shd", "tpr",
-/// "fdr", "true_edges", "predicted_edges", "reversed", "extra", "missing"})}.
+/// learn: a graph learned from the CSV table `data` by NOTEARS or NOTEARS-MLP (scm/learn.hpp),
+/// its mechanisms fit, written to `out` as a spec: {"out", "method", "rows", "variables",
+/// "edges", "lambda1", "threshold", "standardize", "h", "rho", "outer_iterations",
+/// "inner_iterations", "broken_cycles", "not_in_template", "template_only", notears-mlp also
+/// "hidden" and "lambda2", "accuracy" (with `truth`: {"shd", "tpr", "fdr", "true_edges",
+/// "predicted_edges", "reversed", "extra", "missing"})}.
 struct LearnQuery {
   std::string data;
-  std::string method = "notears";    ///< only notears so far (the MLP variant is not implemented)
-  double lambda1 = 0.1;
+  std::string method = "notears";    ///< notears | notears-mlp
+  std::optional<double> lambda1;     ///< default: 0.1 for notears, 0.01 for notears-mlp (the reference's)
   double threshold = 0.3;
   bool standardize = false;          ///< scale columns to unit variance (the reference only centres)
+  std::vector<int> hidden;           ///< notears-mlp: hidden widths (default [10])
+  std::optional<double> lambda2;     ///< notears-mlp: L2 weight (default 0.01)
   std::vector<std::string> forbid;   ///< "FROM->TO" (repeatable; "*" = every column)
   std::vector<std::string> require;  ///< "FROM->TO" (repeatable)
   std::string roles;                 ///< template spec whose variables lend kind/role/bounds/units
   std::string truth;                 ///< a spec whose graph the result is scored against ("" = none)
   std::string out;
-  std::uint64_t seed = kDefaultSeed;
+  std::uint64_t seed = kDefaultSeed;  ///< notears-mlp's initialization; the mechanisms' fit
 };
 QueryResult learn_query(const LearnQuery& query);
 

@@ -243,6 +243,27 @@ TEST_F(OpFixture, BroadcastRows) {
             kGradTolerance);
 }
 
+TEST_F(OpFixture, BlockMatmulIsABlockDiagonalProduct) {
+  // 3 groups of 2 inputs -> 2 outputs each: the same as x times the block-diagonal matrix.
+  Parameter x = make_param("x", random_matrix(5, 6, rng));
+  Parameter w = make_param("w", random_matrix(6, 2, rng));
+  Matrix block_diagonal = Matrix::Zero(6, 6);
+  for (Index k = 0; k < 3; ++k) block_diagonal.block(2 * k, 2 * k, 2, 2) = w.value.middleRows(2 * k, 2);
+  Tape tape;
+  EXPECT_TRUE(block_matmul(tape.parameter(x), tape.parameter(w), 3).value().isApprox(x.value * block_diagonal, 1e-14));
+  EXPECT_LT(gradient_error({&x, &w}, [&](Tape& t) { return weighted_sum(t, block_matmul(t.parameter(x), t.parameter(w), 3)); }),
+            kGradTolerance);
+  // One output per group (NOTEARS-MLP's last layer), used twice so gradients accumulate.
+  Parameter v = make_param("v", random_matrix(6, 1, rng));
+  EXPECT_LT(gradient_error({&x, &v},
+                           [&](Tape& t) {
+                             const Var y = block_matmul(sigmoid(t.parameter(x)), t.parameter(v), 3);
+                             return weighted_sum(t, square(y)) + weighted_sum(t, y, 5);
+                           }),
+            kGradTolerance);
+  EXPECT_THROW(block_matmul(tape.parameter(x), tape.parameter(w), 4), std::invalid_argument);
+}
+
 TEST_F(OpFixture, SharedSubexpressionsAccumulate) {
   // x used three times, one intermediate used twice: a PPO-like clipped objective.
   Parameter adv = make_param("adv", random_matrix(3, 4, rng));

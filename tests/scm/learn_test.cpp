@@ -13,18 +13,13 @@
 #include "scm/graph.hpp"
 #include "scm/learn.hpp"
 #include "scm/simulate.hpp"
+#include "learn_data.hpp"
 
 namespace cpo::scm {
 namespace {
 
 using test::input_error_of;
-
-/// "x3" (built in place: "x" + std::to_string(3) trips GCC 12's -Wrestrict false positive).
-std::string xname(Eigen::Index i) {
-  std::string name = "x";
-  name += std::to_string(i);
-  return name;
-}
+using namespace test_data;
 
 Eigen::MatrixXd random_matrix(Rng& rng, Eigen::Index rows, Eigen::Index cols, double scale) {
   Eigen::MatrixXd m(rows, cols);
@@ -121,59 +116,6 @@ TEST(BoundedLbfgs, SolvesABoxConstrainedQuadraticAndRosenbrock) {
   EXPECT_LT(valley.iterations, 200);
 }
 
-/// NOTEARS's ER setting: `edges` distinct node pairs drawn uniformly, oriented along a random
-/// order, weights uniform on ±[0.5, 2]; W(i, j) is the weight of i -> j.
-Eigen::MatrixXd random_er_dag(Rng& rng, int d, int edges) {
-  std::vector<int> order(static_cast<std::size_t>(d));
-  std::iota(order.begin(), order.end(), 0);
-  for (int i = d - 1; i > 0; --i) std::swap(order[static_cast<std::size_t>(i)], order[rng.below(static_cast<std::uint64_t>(i + 1))]);
-  std::vector<std::pair<int, int>> pairs;
-  for (int a = 0; a < d; ++a)
-    for (int b = a + 1; b < d; ++b) pairs.emplace_back(a, b);
-  for (std::size_t k = pairs.size(); k > 1; --k) std::swap(pairs[k - 1], pairs[rng.below(k)]);
-  Eigen::MatrixXd w = Eigen::MatrixXd::Zero(d, d);
-  for (int e = 0; e < edges; ++e) {
-    const auto [a, b] = pairs[static_cast<std::size_t>(e)];  // positions in the causal order
-    const double magnitude = rng.uniform(0.5, 2.0);
-    w(order[static_cast<std::size_t>(a)], order[static_cast<std::size_t>(b)]) = rng.uniform() < 0.5 ? -magnitude : magnitude;
-  }
-  return w;
-}
-
-/// n rows of X = XW + N(0, 1) (equal noise variances).
-Eigen::MatrixXd simulate_linear_sem(Rng& rng, const Eigen::MatrixXd& w, int n) {
-  const auto d = w.rows();
-  Scm scm;
-  for (Eigen::Index j = 0; j < d; ++j) scm.variables.push_back({xname(j), VariableKind::continuous, VariableRole::observed, {}, ""});
-  for (Eigen::Index j = 0; j < d; ++j)
-    for (Eigen::Index i = 0; i < d; ++i)
-      if (w(i, j) != 0.0) scm.edges.emplace_back(scm.variables[static_cast<std::size_t>(i)].name, scm.variables[static_cast<std::size_t>(j)].name);
-  for (Eigen::Index j = 0; j < d; ++j) {
-    Mechanism m;
-    m.parents = parents_of(scm, scm.variables[static_cast<std::size_t>(j)].name);
-    m.coef.resize(static_cast<Eigen::Index>(m.parents.size()));
-    for (std::size_t p = 0; p < m.parents.size(); ++p)
-      m.coef(static_cast<Eigen::Index>(p)) = w(variable_index(scm, m.parents[p]), j);
-    m.noise = {NoiseType::gaussian, 1.0, 0.0, 0.0};
-    scm.mechanisms[scm.variables[static_cast<std::size_t>(j)].name] = m;
-  }
-  return sample(scm, n, rng).values;
-}
-
-std::vector<Edge> edges_of(const Eigen::MatrixXd& w) {
-  std::vector<Edge> edges;
-  for (Eigen::Index j = 0; j < w.cols(); ++j)
-    for (Eigen::Index i = 0; i < w.rows(); ++i)
-      if (w(i, j) != 0.0) edges.emplace_back(xname(i), xname(j));
-  return edges;
-}
-
-bool acyclic(const Eigen::MatrixXd& w) {
-  std::vector<std::string> names;
-  for (Eigen::Index j = 0; j < w.cols(); ++j) names.push_back(xname(j));
-  return find_cycle(names, edges_of(w)).empty();
-}
-
 // NOTEARS's headline setting: ER2 (2d edges), d = 20, n = 1,000, Gaussian noise of equal
 // variance, λ1 = 0.1, threshold 0.3. Seeds 1-3 measured when this was written: SHD 2, 4, 2 of 40
 // true edges, TPR 0.95, 0.90, 0.975, FDR 0.026, 0.027, 0.025 (docs/scm-format.md); every seed is
@@ -223,6 +165,87 @@ TEST(Notears, IsDeterministicAndHonoursForbiddenAndRequiredEdges) {
   EXPECT_TRUE(acyclic(constrained.weights));
 }
 
+TEST(Notears, TraceExpAcyclicityGradientMatchesFiniteDifferences) {
+  Rng rng(5);
+  const Eigen::MatrixXd a = random_matrix(rng, 5, 5, 0.5).cwiseAbs();
+  Eigen::MatrixXd required = Eigen::MatrixXd::Zero(5, 5);
+  required(1, 4) = 1.0;
+  for (const Eigen::MatrixXd& r : {Eigen::MatrixXd(), required}) {
+    Eigen::MatrixXd analytic;
+    trace_exp_acyclicity(a, &analytic, r);
+    const Eigen::MatrixXd numeric =
+        numeric_gradient([&](const Eigen::MatrixXd& m) { return trace_exp_acyclicity(m, nullptr, r); }, a);
+    EXPECT_LT((analytic - numeric).cwiseAbs().maxCoeff(), 1e-6 * (1.0 + analytic.cwiseAbs().maxCoeff()));
+  }
+  // notears_acyclicity(W) is this h at A = W∘W.
+  const Eigen::MatrixXd w = random_matrix(rng, 5, 5, 0.5);
+  EXPECT_DOUBLE_EQ(notears_acyclicity(w, nullptr), trace_exp_acyclicity(w.cwiseProduct(w), nullptr));
+}
+
+// NOTEARS-MLP on NOTEARS's nonlinear "mlp" SEM (sigmoid networks of 100 hidden units with
+// weights ±[0.5, 2] on the parents, N(0, 1) noise): d = 10, an ER graph of 10 edges, n = 1,000,
+// hidden [10], λ1 = λ2 = 0.01, threshold 0.3 (the reference's example settings); the setting
+// and seed of bench_scm_learn's d:10/k:1/seed:1 row. Measured when this was written: SHD 2 of
+// 10 (2 missing), TPR 0.8, FDR 0, 12 outer iterations, ~2 s of CPU; NOTEARS-linear on the same
+// data: SHD 6, TPR 0.4. Held to SHD <= 3, TPR >= 0.7, FDR <= 0.15 and to beating the linear SHD.
+TEST(NotearsMlp, RecoversANonlinearSemBetterThanTheLinearMethod) {
+  Rng rng(1);
+  const Eigen::MatrixXd truth = random_er_dag(rng, 10, 10);
+  const Eigen::MatrixXd x = simulate_mlp_sem(rng, truth, 1000);
+  NotearsMlpOptions options;
+  options.seed = 1;
+  const NotearsResult learned = notears_mlp(x, options);
+  const GraphAccuracy accuracy = graph_accuracy(edges_of(truth), edges_of(learned.weights));
+  const GraphAccuracy linear = graph_accuracy(edges_of(truth), edges_of(notears_linear(x, NotearsOptions{}).weights));
+  std::cout << "notears-mlp: SHD " << accuracy.shd << " of " << accuracy.true_edges << " edges, TPR " << accuracy.tpr
+            << ", FDR " << accuracy.fdr << ", h " << learned.h << ", outer " << learned.outer_iterations << ", inner "
+            << learned.inner_iterations << "; notears (linear): SHD " << linear.shd << ", TPR " << linear.tpr
+            << ", FDR " << linear.fdr << "\n";
+  EXPECT_TRUE(acyclic(learned.weights));
+  EXPECT_LE(learned.h, 1e-8);
+  EXPECT_LE(accuracy.shd, 3);
+  EXPECT_GE(accuracy.tpr, 0.7);
+  EXPECT_LE(accuracy.fdr, 0.15);
+  EXPECT_LT(accuracy.shd, linear.shd);
+  // raw holds the first layer's L2 norms: nonnegative, zero on the diagonal.
+  EXPECT_GE(learned.raw.minCoeff(), 0.0);
+  EXPECT_EQ(learned.raw.diagonal().cwiseAbs().maxCoeff(), 0.0);
+}
+
+TEST(NotearsMlp, IsDeterministicAndHonoursForbiddenAndRequiredEdges) {
+  Rng rng(12);
+  const Eigen::MatrixXd truth = random_er_dag(rng, 5, 5);
+  const Eigen::MatrixXd x = simulate_mlp_sem(rng, truth, 300);
+  NotearsMlpOptions options;
+  options.notears.max_outer = 6;  // enough to make the point, cheap
+  const NotearsResult first = notears_mlp(x, options), second = notears_mlp(x, options);
+  EXPECT_EQ(first.raw, second.raw);  // bit for bit
+  EXPECT_EQ(first.weights, second.weights);
+  NotearsMlpOptions reseeded = options;
+  reseeded.seed = 2;
+  EXPECT_NE(notears_mlp(x, reseeded).raw, first.raw);  // the seed is the networks' initialization
+  std::pair<int, int> true_edge{-1, -1}, absent{-1, -1};
+  for (Eigen::Index j = 0; j < 5; ++j)
+    for (Eigen::Index i = 0; i < 5; ++i) {
+      if (truth(i, j) != 0.0 && true_edge.first < 0) true_edge = {static_cast<int>(i), static_cast<int>(j)};
+      if (i != j && truth(i, j) == 0.0 && truth(j, i) == 0.0 && absent.first < 0) absent = {static_cast<int>(i), static_cast<int>(j)};
+    }
+  ASSERT_GE(true_edge.first, 0);
+  ASSERT_GE(absent.first, 0);
+  EdgeConstraints constraints;
+  constraints.forbidden = {true_edge};
+  constraints.required = {absent};
+  const NotearsResult constrained = notears_mlp(x, options, constraints);
+  EXPECT_EQ(constrained.raw(true_edge.first, true_edge.second), 0.0);  // held at 0 by its bounds
+  EXPECT_EQ(constrained.weights(true_edge.first, true_edge.second), 0.0);
+  EXPECT_NE(constrained.weights(absent.first, absent.second), 0.0);
+  EXPECT_TRUE(acyclic(constrained.weights));
+  EXPECT_THROW(notears_mlp(x, options, {{{0, 0}}, {}}), std::invalid_argument);
+  NotearsMlpOptions no_hidden = options;
+  no_hidden.hidden.clear();
+  EXPECT_THROW(notears_mlp(x, no_hidden), std::invalid_argument);
+}
+
 Table table_of(const Eigen::MatrixXd& x) {
   Table table;
   for (Eigen::Index j = 0; j < x.cols(); ++j) table.columns.push_back(xname(j));
@@ -256,6 +279,39 @@ TEST(LearnScm, WritesAValidSpecWithTheTemplatesRolesAndFittedMechanisms) {
   validate_scm(learned.scm);
   require_mechanisms(learned.scm);  // simulable: every variable got a fitted mechanism
   EXPECT_EQ(learned.fit.size(), 6u);
+}
+
+TEST(LearnScm, NotearsMlpWritesASpecWithFittedMlpMechanisms) {
+  Rng rng(13);
+  const Eigen::MatrixXd truth = random_er_dag(rng, 4, 4);
+  const Table data = table_of(simulate_mlp_sem(rng, truth, 300));
+  LearnOptions options;
+  options.method = LearnMethod::notears_mlp;
+  options.mlp.notears.max_outer = 8;
+  options.fit.mlp_epochs = 20;
+  options.forbid = {"*->x0"};
+  const LearnResult learned = learn_scm(data, std::nullopt, options, "data.csv");
+  validate_scm(learned.scm);
+  require_mechanisms(learned.scm);
+  ASSERT_FALSE(learned.scm.edges.empty());
+  for (const auto& [from, to] : learned.scm.edges) EXPECT_NE(to, "x0");
+  for (const Variable& variable : learned.scm.variables) {
+    const Mechanism& mechanism = learned.scm.mechanisms.at(variable.name);
+    EXPECT_EQ(mechanism.type, parents_of(learned.scm, variable.name).empty() ? MechanismType::linear : MechanismType::mlp)
+        << variable.name;
+    if (mechanism.type == MechanismType::mlp) {
+      EXPECT_EQ(mechanism.hidden, std::vector<int>{10});
+    }
+  }
+  // Linear mechanisms on the same graph when asked (what /cpo/scm = discovered refits).
+  options.mlp_mechanisms = false;
+  const LearnResult linear = learn_scm(data, std::nullopt, options, "data.csv");
+  EXPECT_EQ(linear.scm.edges, learned.scm.edges);
+  for (const auto& [name, mechanism] : linear.scm.mechanisms) EXPECT_EQ(mechanism.type, MechanismType::linear) << name;
+  EXPECT_EQ(learn_method_from_name("notears-mlp"), LearnMethod::notears_mlp);
+  EXPECT_EQ(learn_method_from_name("notears"), LearnMethod::notears);
+  EXPECT_FALSE(learn_method_from_name("pc"));
+  EXPECT_EQ(to_string(LearnMethod::notears_mlp), "notears-mlp");
 }
 
 TEST(LearnScm, RefusesBadInputNamingTheOptionOrFile) {
