@@ -64,7 +64,14 @@ void declare_cpo_section(ConfigSchema& schema) {
                  "categorical policy is summed exactly) (1)").at_least(1);
   schema.string("/cpo/scm", "ground_truth",
                 "SCM source: ground_truth, expert:FILE, learned (the env's graph, mechanisms fit on rollouts), "
-                "learned:FILE, or discovered (the graph too is learned, by NOTEARS on the first rollout)");
+                "learned:FILE, or discovered (the graph too is learned, by /cpo/discovery/method on the first rollout)");
+  schema.choice("/cpo/discovery/method", {"notears", "notears-mlp"}, "notears",
+                "discovered SCM: how the graph is learned from the first rollout: NOTEARS for linear SEMs, or "
+                "NOTEARS-MLP (one MLP per variable, hidden [10]); either way the mechanisms are then fit like "
+                "learned (docs/scm-format.md)");
+  schema.string("/cpo/discovery/table", "",
+                "discovered SCM: also write the rollout table the graph is learned from to this CSV file (the "
+                "variables' raw values; \"\" = none), e.g. to rerun cpo-scm learn on it");
   schema.integer("/cpo/refit_every", 10, "learned SCM: updates between refits of its mechanisms (1)").at_least(1);
   schema.boolean("/cpo/screen/enabled", false,
                  "decision-time causal screen (docs/cfs.md): replace an action whose predicted cost E[cost | do(a), ĉ] "
@@ -92,6 +99,11 @@ CausalAdvantageConfig parse_cpo_section(const json& resolved, const std::string&
   config.policy_samples = section.at("policy_samples").get<int>();
   config.scm = section.at("scm").get<std::string>();
   config.refit_every = section.at("refit_every").get<int>();
+  const std::string method = section.at("discovery").at("method").get<std::string>();
+  const std::optional<scm::LearnMethod> discovery = scm::learn_method_from_name(method);
+  if (!discovery) throw InputError(file, "/cpo/discovery/method", "notears or notears-mlp (got \"" + method + "\")");
+  config.discovery_method = *discovery;
+  config.discovery_table = section.at("discovery").at("table").get<std::string>();
   config.seed = resolved.at("train").at("seed").get<std::uint64_t>();
   return config;
 }
@@ -296,6 +308,11 @@ void CausalAdvantage::refit(const Eigen::MatrixXd& scm_values) {
     learn.fit = options;
     learn.strict = false;  // a context constant in this condition (e.g. no sensor faults) gets no edges
     learn.notears.standardize = true;  // metres, m/s and probabilities side by side
+    learn.method = config_.discovery_method;
+    learn.mlp.notears.standardize = true;
+    learn.mlp.seed = config_.seed;
+    learn.mlp_mechanisms = false;  // the graph only: its mechanisms are fit like `learned` (every refit the same kind)
+    if (!config_.discovery_table.empty()) scm::write_csv(data, config_.discovery_table);
     scm::LearnResult learned = scm::learn_scm(data, graph_, learn, "<rollout scm_values>");
     scm_ = std::move(learned.scm);
     graph_ = scm_;

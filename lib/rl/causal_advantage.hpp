@@ -16,6 +16,7 @@
 #include "core/config.hpp"
 #include "core/rng.hpp"
 #include "rl/ppo.hpp"
+#include "scm/learn.hpp"
 #include "scm/scm.hpp"
 
 namespace cpo::rl {
@@ -36,6 +37,9 @@ struct CausalAdvantageConfig {
   /// and the background knowledge of discovery_background; then refit like `learned`).
   std::string scm = "ground_truth";
   int refit_every = 10;         ///< learned: updates between refits (the first rollout fits)
+  /// discovered: the structure learner run on the first rollout (/cpo/discovery/method).
+  scm::LearnMethod discovery_method = scm::LearnMethod::notears;
+  std::string discovery_table;  ///< discovered: CSV to write the first rollout's table to ("" = none)
   std::uint64_t seed = kDefaultSeed;  ///< the correction's own noise stream (never the trainer's)
 };
 
