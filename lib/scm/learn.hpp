@@ -89,7 +89,7 @@ struct EdgeConstraints {
 };
 
 struct NotearsResult {
-  Eigen::MatrixXd weights;  ///< W(i, j) = weight of i -> j after thresholding: an acyclic graph
+  Eigen::MatrixXd weights;  ///< W(i, j) = weight of i -> j (notears-mlp: its first-layer L2 norm) after thresholding: an acyclic graph
   Eigen::MatrixXd raw;      ///< the solution before thresholding
   double h = 0.0;           ///< h(raw)
   double rho = 0.0;         ///< the final penalty
@@ -180,7 +180,8 @@ struct LearnResult {
   std::vector<FitSummary> fit;
 };
 
-/// Learns the graph over the columns of `data` (in their order) and fits its mechanisms.
+/// Learns the graph over the columns of `data` (in their order) by options.method and fits its
+/// mechanisms.
 /// `roles`: a template spec whose variables lend kind, role, bounds and units to the columns of
 /// the same name. Bad input is InputError: fewer rows than columns or a constant column
 /// (`data_file`, "line 2" / "column NAME"), an unknown name, a bad "FROM->TO", an edge both

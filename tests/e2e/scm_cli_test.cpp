@@ -161,7 +161,32 @@ TEST_F(ScmCli, LearnWritesASpecThatTheOtherSubcommandsUse) {
   const CliRun unknown = run("learn --data " + temp("d.csv") + " --forbid 'severity->speed' --out " + temp("x.json"));
   EXPECT_EQ(unknown.exit_code, 2);
   EXPECT_NE(unknown.err.find("--forbid"), std::string::npos) << unknown.err;
-  EXPECT_EQ(run("learn --data " + temp("d.csv") + " --method notears-mlp --out " + temp("x.json")).exit_code, 2);
+  const CliRun method = run("learn --data " + temp("d.csv") + " --method pc --out " + temp("x.json"));
+  EXPECT_EQ(method.exit_code, 2);
+  EXPECT_NE(method.err.find("notears-mlp"), std::string::npos) << method.err;
+  for (const std::string& bad : {"--method notears-mlp --hidden 0", "--method notears-mlp --lambda2 -1",
+                                 "--method notears-mlp --lambda1 -0.5", "--hidden 10", "--lambda2 0.1"}) {
+    const CliRun refused = run("learn --data " + temp("d.csv") + " " + bad + " --out " + temp("x.json"));
+    EXPECT_EQ(refused.exit_code, 2) << bad;
+    EXPECT_NE(refused.err.find(bad.substr(bad.rfind("--"), bad.rfind(' ') - bad.rfind("--"))), std::string::npos)
+        << bad << ": " << refused.err;
+  }
+}
+
+TEST_F(ScmCli, LearnNotearsMlpWritesAFittedSpec) {
+  run_json("sample --scm " + config("simpson.json") + " --n 400 --seed 3 --out " + temp("d.csv"));
+  const std::string command = "learn --data " + temp("d.csv") + " --method notears-mlp --hidden 4 --roles " +
+                              config("simpson.json") + " --truth " + config("simpson.json") +
+                              " --forbid '*->severity' --seed 2 --out ";
+  const json learned = run_json(command + temp("mlp.json"));
+  EXPECT_EQ(learned["method"], "notears-mlp");
+  EXPECT_EQ(learned["hidden"], json::array({4}));
+  EXPECT_EQ(learned["lambda1"], 0.01);  // the method's own default
+  EXPECT_LE(learned["h"].get<double>(), 1e-8);
+  EXPECT_TRUE(learned["accuracy"].contains("shd"));
+  for (const json& edge : learned["edges"]) EXPECT_NE(edge[1], "severity");
+  EXPECT_EQ(run_json("validate --scm " + temp("mlp.json"))["simulable"], true);
+  EXPECT_EQ(run_json(command + temp("again.json"))["edges"], learned["edges"]);  // same seed, same graph
 }
 
 TEST_F(ScmCli, BadCommandLineValuesExitTwo) {
