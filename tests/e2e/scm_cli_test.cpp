@@ -164,7 +164,7 @@ TEST_F(ScmCli, LearnWritesASpecThatTheOtherSubcommandsUse) {
   const CliRun method = run("learn --data " + temp("d.csv") + " --method pc --out " + temp("x.json"));
   EXPECT_EQ(method.exit_code, 2);
   EXPECT_NE(method.err.find("notears-mlp"), std::string::npos) << method.err;
-  for (const std::string& bad : {"--method notears-mlp --hidden 0", "--method notears-mlp --lambda2 -1",
+  for (const std::string bad : {"--method notears-mlp --hidden 0", "--method notears-mlp --lambda2 -1",
                                  "--method notears-mlp --lambda1 -0.5", "--hidden 10", "--lambda2 0.1"}) {
     const CliRun refused = run("learn --data " + temp("d.csv") + " " + bad + " --out " + temp("x.json"));
     EXPECT_EQ(refused.exit_code, 2) << bad;
