@@ -82,9 +82,15 @@ bool SafetyLayer::stale(double stamp_s, double now_s) const {
   return stamp_s < 0.0 || now_s - stamp_s >= options_.watchdog_s - 1e-9;  // 1 ns: clock arithmetic
 }
 
+SafetyLayer::ScanState SafetyLayer::scan_state(const Readings& readings, double now_s) const {
+  if (readings.scan_stamp_s < 0.0) return ScanState::never;
+  if (stale(readings.scan_data_stamp_s, now_s)) return ScanState::silent;
+  if (now_s - readings.scan_stamp_s >= options_.scan_max_age_s - 1e-9) return ScanState::no_turn;
+  return ScanState::fresh;
+}
+
 bool SafetyLayer::watchdog_fires(const Readings& readings, double now_s) const {
-  return stale(readings.scan_data_stamp_s, now_s) || stale(readings.odometry_stamp_s, now_s) ||
-         readings.scan_stamp_s < 0.0 || now_s - readings.scan_stamp_s >= options_.scan_max_age_s - 1e-9;
+  return scan_state(readings, now_s) != ScanState::fresh || stale(readings.odometry_stamp_s, now_s);
 }
 
 double SafetyLayer::watchdog_deadline(const Readings& readings, double now_s) const {
@@ -105,17 +111,22 @@ SafeCommand SafetyLayer::apply(const Readings& readings, double proposed_linear,
     out.overrides.push_back({OverrideReason::estop, "e-stop input"});
     zero();
   }
-  if (readings.scan_stamp_s < 0.0) {
-    out.stale = true;
-    out.overrides.push_back({OverrideReason::watchdog_scan, "no scan received"});
-  } else if (stale(readings.scan_data_stamp_s, now_s)) {
-    out.stale = true;
-    out.overrides.push_back({OverrideReason::watchdog_scan,
-                             format("scanner silent for %.3f s", now_s - readings.scan_data_stamp_s)});
-  } else if (now_s - readings.scan_stamp_s >= options_.scan_max_age_s - 1e-9) {
-    out.stale = true;
-    out.overrides.push_back({OverrideReason::watchdog_scan,
-                             format("no complete turn for %.3f s", now_s - readings.scan_stamp_s)});
+  const ScanState scan = scan_state(readings, now_s);
+  out.stale = scan != ScanState::fresh;
+  switch (scan) {
+    case ScanState::fresh:
+      break;
+    case ScanState::never:
+      out.overrides.push_back({OverrideReason::watchdog_scan, "no scan received"});
+      break;
+    case ScanState::silent:
+      out.overrides.push_back({OverrideReason::watchdog_scan,
+                               format("scanner silent for %.3f s", now_s - readings.scan_data_stamp_s)});
+      break;
+    case ScanState::no_turn:
+      out.overrides.push_back({OverrideReason::watchdog_scan,
+                               format("no complete turn for %.3f s", now_s - readings.scan_stamp_s)});
+      break;
   }
   if (stale(readings.odometry_stamp_s, now_s)) {
     out.stale = true;

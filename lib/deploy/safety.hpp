@@ -97,6 +97,10 @@ class SafetyLayer {
   double last_angular() const { return last_angular_; }
 
  private:
+  /// The scanner's watchdog state: fresh, never received, silent for watchdog_s, or no complete
+  /// turn for scan_max_age_s (the one test apply() and watchdog_fires() share).
+  enum class ScanState { fresh, never, silent, no_turn };
+  ScanState scan_state(const Readings& readings, double now_s) const;
   SafetyOptions options_;
   double last_linear_ = 0.0, last_angular_ = 0.0;
 };
