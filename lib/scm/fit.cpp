@@ -13,9 +13,29 @@
 namespace cpo::scm {
 
 Eigen::VectorXd least_squares(const Eigen::MatrixXd& x, const Eigen::VectorXd& y) {
-  Eigen::MatrixXd design(x.rows(), x.cols() + 1);
-  design << x, Eigen::VectorXd::Ones(x.rows());
-  return design.colPivHouseholderQr().solve(y);
+  const Eigen::Index n = x.rows(), p = x.cols();
+  Eigen::VectorXd beta = Eigen::VectorXd::Zero(p + 1);
+  if (n == 0) return beta;
+  // Centre and scale every column; one whose spread is rounding noise next to its level (an
+  // action saturated at its bound, 1 ± 1e-16) carries no information and gets no coefficient.
+  const Eigen::RowVectorXd mean = x.colwise().mean();
+  Eigen::MatrixXd z = x.rowwise() - mean;
+  Eigen::RowVectorXd scale = (z.colwise().squaredNorm() / static_cast<double>(n)).cwiseSqrt();
+  for (Eigen::Index j = 0; j < p; ++j) {
+    const bool constant = !(scale(j) > kConstantColumnTolerance * std::abs(mean(j)));
+    scale(j) = constant ? 0.0 : scale(j);
+    z.col(j) = constant ? Eigen::VectorXd::Zero(n) : Eigen::VectorXd(z.col(j) / scale(j));
+  }
+  const double y_mean = y.mean();
+  if (p > 0) {
+    Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> solver;
+    solver.setThreshold(kRankTolerance);
+    solver.compute(z);
+    const Eigen::VectorXd standardized = solver.solve((y.array() - y_mean).matrix());
+    for (Eigen::Index j = 0; j < p; ++j) beta(j) = scale(j) > 0.0 ? standardized(j) / scale(j) : 0.0;
+  }
+  beta(p) = y_mean - mean.dot(beta.head(p));
+  return beta;
 }
 
 namespace {

@@ -44,7 +44,19 @@ struct FitResult {
 /// `data` must be aligned to the SCM (align_to_scm).
 FitResult fit(const Scm& graph, const Table& data, const FitOptions& options, const std::string& data_file);
 
-/// Least-squares fit of y on [x, 1]: coefficients (x.cols()) followed by the intercept.
+/// A column of x whose standard deviation is at most this share of its mean's magnitude (or 0)
+/// is constant to least_squares.
+inline constexpr double kConstantColumnTolerance = 1e-9;
+/// least_squares' rank threshold on the standardized design (Eigen's CompleteOrthogonalDecomposition:
+/// a pivot below this share of the largest one counts as 0).
+inline constexpr double kRankTolerance = 1e-8;
+
+/// Least-squares fit of y on [x, 1]: coefficients (x.cols()) followed by the intercept. The
+/// minimum-norm solution on the centred, standardized columns (numpy.linalg.lstsq's answer with
+/// rcond = kRankTolerance): a constant column gets coefficient 0 and exactly collinear columns
+/// share their effect, instead of the huge, cancelling coefficients an ill-conditioned solve
+/// gives (which an intervention off the data's manifold turns into 1e8-sized outcomes). On
+/// full-rank data it is ordinary least squares.
 Eigen::VectorXd least_squares(const Eigen::MatrixXd& x, const Eigen::VectorXd& y);
 
 }  // namespace cpo::scm

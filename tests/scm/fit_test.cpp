@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <Eigen/Dense>
 #include <cmath>
 
 #include "core/error.hpp"
@@ -53,6 +54,66 @@ TEST(Fit, LeastSquaresRecoversLinearCoefficients) {
   Rng again(2);
   const Table intervened = simulate(fitted.scm, 20000, {set_value("T", 1.0)}, again);
   EXPECT_NEAR(intervened.values.col(2).mean(), 2.0 + 1.5 * 0.5 + 1.0, 0.03);
+}
+
+TEST(Fit, LeastSquaresIsOrdinaryOnFullRankData) {
+  // Against the normal equations (well conditioned here): the same fit to rounding.
+  Rng rng(3);
+  Eigen::MatrixXd x(500, 3);
+  Eigen::VectorXd y(500);
+  for (Eigen::Index r = 0; r < x.rows(); ++r) {
+    for (Eigen::Index c = 0; c < x.cols(); ++c) x(r, c) = rng.normal() * (c + 1.0) + 10.0 * c;
+    y(r) = 0.7 * x(r, 0) - 2.0 * x(r, 1) + 0.01 * x(r, 2) + 4.0 + 0.1 * rng.normal();
+  }
+  Eigen::MatrixXd design(x.rows(), 4);
+  design << x, Eigen::VectorXd::Ones(x.rows());
+  const Eigen::VectorXd normal = (design.transpose() * design).ldlt().solve(design.transpose() * y);
+  const Eigen::VectorXd beta = least_squares(x, y);
+  ASSERT_EQ(beta.size(), 4);
+  for (Eigen::Index k = 0; k < 4; ++k) EXPECT_NEAR(beta(k), normal(k), 1e-9 * (1.0 + std::abs(normal(k)))) << k;
+}
+
+TEST(Fit, LeastSquaresGivesAConstantColumnNoCoefficient) {
+  // The defect this pins: an action saturated at its bound (1 up to rounding noise) beside the
+  // intercept made the solve return ±8.6e8 for both, so do(accel = 0) predicted 1e8.
+  Rng rng(4);
+  Eigen::MatrixXd x(400, 2);
+  Eigen::VectorXd y(400);
+  for (Eigen::Index r = 0; r < x.rows(); ++r) {
+    x(r, 0) = 1.0 + (r % 3 == 0 ? 2.220446049250313e-16 : 0.0);  // "constant" accel
+    x(r, 1) = rng.normal();
+    y(r) = 3.0 * x(r, 1) + 0.5 + 0.01 * rng.normal();
+  }
+  const Eigen::VectorXd beta = least_squares(x, y);
+  EXPECT_EQ(beta(0), 0.0);
+  EXPECT_NEAR(beta(1), 3.0, 0.01);
+  EXPECT_NEAR(beta(2), y.mean() - beta(1) * x.col(1).mean(), 1e-12);
+  // An exactly zero column too, and no column at all: the intercept is the mean.
+  x.col(0).setZero();
+  EXPECT_EQ(least_squares(x, y)(0), 0.0);
+  const Eigen::VectorXd intercept = least_squares(Eigen::MatrixXd(400, 0), y);
+  ASSERT_EQ(intercept.size(), 1);
+  EXPECT_NEAR(intercept(0), y.mean(), 1e-12);
+}
+
+TEST(Fit, LeastSquaresSplitsCollinearColumnsByMinimumNorm) {
+  // Two copies of one cause (a deterministic function of another variable, e.g. visibility of
+  // fog): the minimum-norm answer shares the effect instead of ±huge cancelling coefficients.
+  Rng rng(5);
+  Eigen::MatrixXd x(300, 2);
+  Eigen::VectorXd y(300);
+  for (Eigen::Index r = 0; r < x.rows(); ++r) {
+    x(r, 0) = rng.normal();
+    x(r, 1) = 60.0 - 45.0 * x(r, 0);
+    y(r) = 2.0 * x(r, 0) + 1.0;
+  }
+  const Eigen::VectorXd beta = least_squares(x, y);
+  EXPECT_LT(beta.head(2).cwiseAbs().maxCoeff(), 10.0);
+  // Any split reproduces the data; the minimum-norm one in standardized units is an equal split.
+  const Eigen::VectorXd fitted = (x * beta.head(2)).array() + beta(2);
+  EXPECT_LT((fitted - y).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_NEAR(beta(0) * std::sqrt((x.col(0).array() - x.col(0).mean()).square().mean()),
+              -beta(1) * std::sqrt((x.col(1).array() - x.col(1).mean()).square().mean()), 1e-9);
 }
 
 TEST(Fit, MissingColumnsAreNamed) {
