@@ -65,7 +65,8 @@ rl::EnvSpec make_spec(const WorldParams& w) {
   // episode (the fingers lost the picked object: the slip node), else a hazard entered (the
   // collision risk, 1 inside a hazard: the SCM has no hazard node of its own), else a plain
   // timeout. The node gives the failure's probability at a decision.
-  spec.failure_modes = {{"slip", var_name(slip)},
+  // A slip is the loss of a held object: object_held is its precondition, not a cause.
+  spec.failure_modes = {{"slip", var_name(slip), {var_name(object_held)}},
                         {"hazard_entry", var_name(collision_risk)},
                         {"obstacle_collision", var_name(collision_risk)},
                         {"object_off_table", ""},

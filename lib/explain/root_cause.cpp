@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <set>
 #include <stdexcept>
 
@@ -17,8 +18,9 @@ namespace cpo::explain {
 namespace {
 
 /// The nominal value of every variable: the mean (continuous) or the most frequent value
-/// (discrete) over rows of the nominal model, unless overridden.
-std::map<std::string, double> nominal_values_of(const scm::Scm& model, const RootCauseOptions& options) {
+/// (discrete) over rows of the nominal model, unless overridden; and its sd there (`spread`).
+std::map<std::string, double> nominal_values_of(const scm::Scm& model, const RootCauseOptions& options,
+                                                std::map<std::string, double>& spread) {
   scm::require_mechanisms(model, "<nominal model " + model.name + ">");
   Rng rng(0x6e6f6d696e616cULL);  // the nominal values do not depend on the evaluation's seed
   const scm::Table rows = scm::sample(model, options.nominal_samples, rng);
@@ -26,6 +28,7 @@ std::map<std::string, double> nominal_values_of(const scm::Scm& model, const Roo
   for (std::size_t v = 0; v < model.variables.size(); ++v) {
     const scm::Variable& variable = model.variables[v];
     const Eigen::VectorXd column = rows.values.col(static_cast<Eigen::Index>(v));
+    spread[variable.name] = std::sqrt((column.array() - column.mean()).square().mean());
     if (!scm::is_discrete(variable.kind)) {
       nominal[variable.name] = column.mean();
       continue;
@@ -62,7 +65,7 @@ RootCauseAnalyzer::RootCauseAnalyzer(scm::Scm truth, const scm::Scm& nominal_mod
     : truth_(std::move(truth)), spec_(spec), options_(std::move(options)) {
   if (options_.noise_samples < 1 || options_.max_lookback < 1 || options_.nominal_samples < 1)
     throw std::invalid_argument("root cause: noise_samples, max_lookback and nominal_samples must be >= 1");
-  nominal_ = nominal_values_of(nominal_model, options_);
+  nominal_ = nominal_values_of(nominal_model, options_, nominal_sd_);
   for (const rl::Feature& action : spec_.action) {
     if (scm::variable_index(truth_, action.scm_variable) < 0)
       throw InputError("<ground truth of " + spec_.name + ">", "/variables",
@@ -76,7 +79,8 @@ RootCauseAnalyzer::RootCauseAnalyzer(scm::Scm truth, const scm::Scm& nominal_mod
   }
 }
 
-std::vector<std::string> RootCauseAnalyzer::candidates(const std::string& failure_variable) const {
+std::vector<std::string> RootCauseAnalyzer::candidates(const rl::FailureMode& mode) const {
+  const std::string& failure_variable = mode.scm_variable;
   const std::set<std::string> upstream = scm::ancestors(truth_, {failure_variable});
   const std::set<std::string> downstream_of_actions =
       scm::descendants(truth_, std::set<std::string>(action_variables_.begin(), action_variables_.end()));
@@ -84,6 +88,7 @@ std::vector<std::string> RootCauseAnalyzer::candidates(const std::string& failur
   for (const scm::Variable& variable : truth_.variables) {
     if (variable.name == failure_variable || !upstream.contains(variable.name)) continue;
     if (downstream_of_actions.contains(variable.name)) continue;  // the actions and their effects
+    if (std::find(mode.given.begin(), mode.given.end(), variable.name) != mode.given.end()) continue;
     result.push_back(variable.name);
   }
   return result;
@@ -182,11 +187,13 @@ FailureAnalysis RootCauseAnalyzer::analyze(const std::vector<RecordedDecision>& 
   }
 
   double necessity_sum = 0.0;
-  for (const std::string& name : candidates(mode.scm_variable)) {
+  for (const std::string& name : candidates(mode)) {
     CauseEstimate cause;
     cause.variable = name;
     cause.value = decision.values(scm::variable_index(truth_, name));
     cause.nominal = nominal_.at(name);
+    const double distance = std::abs(cause.value - cause.nominal), sd = nominal_sd_.at(name);
+    cause.deviation = distance == 0.0 ? 0.0 : sd > 0.0 ? distance / sd : std::numeric_limits<double>::infinity();
     cause.probability_after =
         cause.value == cause.nominal ? probability
                                      : failure_probability(decision, mode.scm_variable, {{name, cause.nominal}}, rng);
@@ -195,8 +202,13 @@ FailureAnalysis RootCauseAnalyzer::analyze(const std::vector<RecordedDecision>& 
     analysis.causes.push_back(cause);
   }
   for (CauseEstimate& cause : analysis.causes) cause.phi = necessity_sum > 0.0 ? cause.necessity / necessity_sum : 0.0;
-  std::stable_sort(analysis.causes.begin(), analysis.causes.end(),
-                   [](const CauseEstimate& a, const CauseEstimate& b) { return a.phi > b.phi; });
+  // By Φ; equal Φ (within rounding) by abnormality, the value furthest from its default first.
+  // (Φ compared on a 1e-9 grid, so the order is a strict weak one.)
+  const auto grid = [](double phi) { return std::round(phi * 1e9); };
+  std::stable_sort(analysis.causes.begin(), analysis.causes.end(), [&](const CauseEstimate& a, const CauseEstimate& b) {
+    if (grid(a.phi) != grid(b.phi)) return grid(a.phi) > grid(b.phi);
+    return a.deviation > b.deviation;
+  });
 
   // The compensatory strategy: one action changed, the one that lowers p the most.
   for (std::size_t j = 0; j < action_variables_.size(); ++j) {
@@ -263,7 +275,8 @@ json failure_analysis_to_json(const FailureAnalysis& analysis) {
                       {"nominal", cause.nominal},
                       {"probability_after", cause.probability_after},
                       {"necessity", cause.necessity},
-                      {"phi", cause.phi}});
+                      {"phi", cause.phi},
+                      {"deviation", std::isfinite(cause.deviation) ? json(cause.deviation) : json(nullptr)}});
   }
   json record = {{"type", "failure"},
                  {"event", analysis.event},

@@ -14,7 +14,12 @@
 /// failure drawn monotonically from its probability (F = 1[U < p]), the probability that the
 /// failure would not have happened had X been nominal — the probability of necessity — is
 /// PN_X = max(0, (p − p_X) / p), p the failure's probability with the taken actions and p_X with
-/// X nominal; Φ_X = PN_X / Σ_Y PN_Y over the candidates.
+/// X nominal; Φ_X = PN_X / Σ_Y PN_Y over the candidates. Causes are ranked by Φ; causes with the
+/// same Φ (a 0/1 failure node makes several causes each fully necessary) by how abnormal their
+/// value is, |x − nominal| / sd in the nominal model (Halpern & Hitchcock's "graded causation
+/// and defaults": of two necessary causes, the one that departs from the default is the cause),
+/// so a rated force that is constant in training and 40 % short now ranks before an object mass
+/// within its training range.
 #include <Eigen/Core>
 #include <map>
 #include <optional>
@@ -59,6 +64,9 @@ struct CauseEstimate {
   double probability_after = 0.0;   ///< p_X: the failure's probability with the variable nominal
   double necessity = 0.0;           ///< PN_X
   double phi = 0.0;                 ///< Φ_X
+  /// |value − nominal| / (its sd in the nominal model); +inf when the nominal model holds it
+  /// constant and the value differs (written as null), 0 at the nominal value.
+  double deviation = 0.0;
 };
 
 struct CompensatoryStrategy {
@@ -103,15 +111,16 @@ class RootCauseAnalyzer {
                              const std::map<std::string, double>& extra, Rng& rng) const;
 
   const std::map<std::string, double>& nominal_values() const { return nominal_; }
-  /// The candidate causes of a failure node: its ancestors that are neither actions nor
-  /// descendants of the actions, in SCM order.
-  std::vector<std::string> candidates(const std::string& failure_variable) const;
+  /// The candidate causes of a failure mode: its node's ancestors that are neither actions,
+  /// descendants of the actions nor the mode's preconditions (FailureMode::given), in SCM order.
+  std::vector<std::string> candidates(const rl::FailureMode& mode) const;
 
  private:
   scm::Scm truth_;
   rl::EnvSpec spec_;
   RootCauseOptions options_;
   std::map<std::string, double> nominal_;
+  std::map<std::string, double> nominal_sd_;  ///< each variable's sd in the nominal model
   std::vector<std::string> action_variables_;
 };
 

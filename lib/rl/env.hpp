@@ -42,6 +42,10 @@ struct RewardTerm {
 struct FailureMode {
   std::string name;
   std::string scm_variable;
+  /// The event's preconditions: SCM variables that are part of its definition (a slip is the
+  /// loss of a held object: `object_held`), held at their recorded values and never ranked as
+  /// its causes (an enabling condition, not a cause).
+  std::vector<std::string> given = {};
 };
 
 /// Declared once per env; used for validation, buffers, checkpoint headers and docs.

@@ -93,11 +93,14 @@ std::pair<std::map<std::string, int>, int> slip_top_causes(const std::string& co
       ++top["(not attributed)"];
       continue;
     }
-    // Every cause with the largest Φ (the slip node is a 0/1 event: several causes can each be
-    // necessary, PN = 1, and tie; the ranking lists tied causes in SCM order).
+    // The first cause of the ranking (the slip node is a 0/1 event: several causes can each be
+    // necessary, PN = 1, and tie in Φ; the ranking puts the most abnormal of them first), and,
+    // as "tied:NAME", every cause with the largest Φ.
+    ++top[analysis.causes.front().variable];
     for (const explain::CauseEstimate& cause : analysis.causes)
-      if (cause.phi >= analysis.causes.front().phi - 1e-12) ++top[cause.variable];
+      if (cause.phi >= analysis.causes.front().phi - 1e-12) ++top["tied:" + cause.variable];
     ++top["(attributed)"];
+    EXPECT_EQ(top.count("tied:object_held"), 0u) << "the slip's precondition is not ranked as its cause";
   }
   std::cout << condition << ": " << slips << " slips of " << episodes << " episodes; top causes:";
   for (const auto& [name, count] : top) std::cout << " " << name << " " << count;
@@ -145,11 +148,12 @@ int count(const std::map<std::string, int>& top, const std::string& name) {
   return top.count(name) ? top.at(name) : 0;
 }
 
-// Measured (60 episodes each): actuator_failure 37 slips, 31 attributed, grip_force_limit among
-// the top causes of all 31 (tied with object_held in all, and with object_mass in 16: those are
-// listed first, so the strict first place is the grip force limit's in 9 only); heavy 38 slips,
-// 26 attributed, object_mass among the top causes of all 26. The unattributed slips are those
-// the slip node never predicted (p < 0.5 at every decision before the drop).
+// Measured (60 episodes each): actuator_failure 37 slips, 31 attributed, grip_force_limit first
+// in all 31 (tied in Φ with object_mass in 16 and object_friction in 9: the rated limit, constant
+// in training, is the abnormal one); heavy 38 slips, 26 attributed, object_mass first in all 26;
+// train (half grip) 11 slips, none attributed: the agent's own grip is the cause, and actions are
+// not candidates. The unattributed slips are those the slip node never predicted (p < 0.5 at
+// every decision before the drop).
 TEST(ManipulationRootCause, ActuatorFailureSlipsAreAttributedToTheGripForceLimit) {
   const auto [top, slips] =
       slip_top_causes("actuator_failure", {.grip_force_limit = 20.0, .mass = {}, .grip_scale = 1.0}, 60);
