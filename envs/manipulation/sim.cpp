@@ -491,7 +491,6 @@ void ManipulationSim::substep(const std::array<double, 4>& a, double grip_force_
     dJointSetSliderParam(o.finger_joint[k], dParamFMax, closing ? grip_force_n : w.open_force);
   }
   o.buffer.clear();
-  o.finger_contact[0] = o.finger_contact[1] = false;
   o.object_on_table = false;
   dSpaceCollide(o.space, &o, near_callback);
   // A fixed contact-joint order: by geom pair, then by position and depth.
@@ -546,6 +545,11 @@ void ManipulationSim::integrate(const std::array<double, 4>& action) {
   applied_grip_force_ = grip_force(a[3], context_.grip_force_limit, noise_.gain);
   ode_->friction = context_.friction;
   ode_->pillar_contact = false;
+  // A finger touches the object when its pad touched it in any physics step of this control
+  // step. Read from the last physics step alone, the contact came and went in single control
+  // steps while the object stayed in the fingers, and the reference, seeing the grasp lost,
+  // opened the jaws on a held object: 47% of train episodes had such a "drop" (docs/manipulation.md).
+  ode_->finger_contact[0] = ode_->finger_contact[1] = false;
   for (int k = 0; k < world_.physics_substeps; ++k) {
     // Pillars follow their paths exactly (kinematic: set, not integrated).
     const double t = steps_ * world_.control_dt() + k * world_.physics_dt;

@@ -49,7 +49,7 @@ struct Sensed {
   std::array<double, 3> object{};  ///< m, object centre
   double object_yaw = 0.0;       ///< rad, wrapped to [-pi/4, pi/4] (the cube's symmetry)
   bool finger_contact[2] = {false, false};
-  bool grasp = false;            ///< both fingers touch the object
+  bool grasp = false;            ///< both fingers touched the object during the control step
   bool object_on_table = false;
   /// Per pillar / hazard: LiDAR bin and edge distance (m) from the TCP axis; the nearest.
   std::vector<int> pillar_bin, hazard_bin;

@@ -148,12 +148,12 @@ int count(const std::map<std::string, int>& top, const std::string& name) {
   return top.count(name) ? top.at(name) : 0;
 }
 
-// Measured (60 episodes each): actuator_failure 37 slips, 31 attributed, grip_force_limit first
-// in all 31 (tied in Φ with object_mass in 16 and object_friction in 9: the rated limit, constant
-// in training, is the abnormal one); heavy 38 slips, 26 attributed, object_mass first in all 26;
-// train (half grip) 11 slips, none attributed: the agent's own grip is the cause, and actions are
-// not candidates. The unattributed slips are those the slip node never predicted (p < 0.5 at
-// every decision before the drop).
+// Measured (60 episodes each): actuator_failure 20 slips, 19 attributed, grip_force_limit first
+// in all 19 (tied in Φ with object_mass in 9 and object_friction in 5: the rated limit, constant
+// in training, is the abnormal one); heavy 25 slips, 22 attributed, object_mass first in all 22;
+// train (half grip) 5 slips, 1 attributed (gripper_vz): the agent's own grip is the cause, and
+// actions are not candidates. The unattributed slips are those the slip node never predicted
+// (p < 0.5 at every decision before the drop).
 TEST(ManipulationRootCause, ActuatorFailureSlipsAreAttributedToTheGripForceLimit) {
   const auto [top, slips] =
       slip_top_causes("actuator_failure", {.grip_force_limit = 20.0, .mass = {}, .grip_scale = 1.0}, 60);

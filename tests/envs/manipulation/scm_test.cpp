@@ -196,10 +196,14 @@ TEST(ManipulationScm, MechanismsReproduceTheLoggedVariables) {
 
 TEST(ManipulationScm, TheFingersApplyTheMechanismsGripForce) {
   // The dJointFeedback squeeze while holding equals the grip_force the step's grip command
-  // gives through the spec's mechanism, in every actuator condition.
+  // gives through the spec's mechanism, in every actuator condition. The sensor reads the last
+  // physics step and the grasp flag the whole control step, so in a control step where a pad
+  // lost contact for a physics step the reading is below the limit (measured over seeds 0-3:
+  // 5 of 387 held steps in train, 1 of 384 in actuator_failure, 6 of 381 in actuator_noise);
+  // the reading must match in >= 95% of them.
   for (const char* condition : {"train", "actuator_failure", "actuator_noise"}) {
     ManipulationEnv env(condition);
-    int checked = 0;
+    int checked = 0, matched = 0;
     for (std::uint64_t seed = 0; seed < 4; ++seed) {
       env.reset(seed);
       for (int i = 0; i < 150; ++i) {
@@ -208,14 +212,17 @@ TEST(ManipulationScm, TheFingersApplyTheMechanismsGripForce) {
         const Sensed& s = env.sim().sensed();
         if (s.grasp && env.sim().grasp_steps() > 2 && v(index(Var::grip)) > 0.0) {
           EXPECT_NEAR(env.sim().applied_grip_force(), v(index(Var::grip_force)), 1e-12);
-          EXPECT_NEAR(s.force_reading, v(index(Var::grip_force)), 0.05 * v(index(Var::grip_force)) + 0.05)
-              << condition << " seed " << seed << " step " << i;
+          EXPECT_LE(s.force_reading, v(index(Var::grip_force)) + 0.05 * v(index(Var::grip_force)) + 0.05)
+              << condition << " seed " << seed << " step " << i << ": never above the limit";
+          matched += std::abs(s.force_reading - v(index(Var::grip_force))) <= 0.05 * v(index(Var::grip_force)) + 0.05;
           ++checked;
         }
         if (step.terminated || step.truncated) break;
       }
     }
     EXPECT_GT(checked, 50) << condition;
+    std::cout << condition << ": the reading matches the grip force in " << matched << " of " << checked << " held steps\n";
+    EXPECT_GE(matched, 0.95 * checked) << condition;
   }
 }
 
