@@ -225,7 +225,7 @@ std::unique_ptr<rl::Env> make_manipulation(const json& options) {
   std::string condition = "train";
   WorldParams world;
   double noise_sd = kDefaultActuatorNoise;
-  reject_unknown_keys(options, "", {"condition", "collision_penalty", "actuator_noise_sd"}, "");
+  reject_unknown_keys(options, "", {"condition", "collision_penalty", "actuator_noise_sd", "effort_weight"}, "");
   if (options.contains("condition")) {
     if (!options["condition"].is_string()) throw InputError("", "/condition", "a condition name (string)");
     condition = options["condition"].get<std::string>();
@@ -233,6 +233,9 @@ std::unique_ptr<rl::Env> make_manipulation(const json& options) {
   if (options.contains("collision_penalty"))
     world.collision_penalty =
         non_negative_option(options, "collision_penalty", "a number >= 0 (reward charged on a pillar collision)");
+  if (options.contains("effort_weight"))
+    world.effort_weight = non_negative_option(
+        options, "effort_weight", "a number >= 0 (reward charged per step per unit of vx^2 + vy^2 + vz^2)");
   if (options.contains("actuator_noise_sd"))
     noise_sd = non_negative_option(options, "actuator_noise_sd",
                                    "a number >= 0 (sd of the motor force gain in condition actuator_noise)");

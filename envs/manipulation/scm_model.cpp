@@ -172,7 +172,7 @@ std::array<ManipulationTable::VariableRow, kVarCount> ManipulationTable::rows(co
               {{"pillar_speed", c.pillar_speed_hi}, {"horizon_s", out.risk_horizon}})},
       {step_reward, "continuous", "reward", -5, 0, "1",
        custom("manipulation_step_reward", {vx, vy, vz, slip, collision_risk},
-              {{"slip_penalty", out.slip_penalty}, {"risk_weight", out.risk_weight}})},
+              {{"slip_penalty", out.slip_penalty}, {"risk_weight", out.risk_weight}, {"effort_weight", w.effort_weight}})},
   }};
 }
 
@@ -242,7 +242,9 @@ void register_manipulation_mechanisms() {
           OutcomeModel model;
           model.slip_penalty = param(p, "slip_penalty", model.slip_penalty);
           model.risk_weight = param(p, "risk_weight", model.risk_weight);
-          return [world, model](Row r) { return step_reward(world, model, r(0), r(1), r(2), r(3), r(4)); };
+          WorldParams weights = world;
+          weights.effort_weight = param(p, "effort_weight", world.effort_weight);
+          return [weights, model](Row r) { return step_reward(weights, model, r(0), r(1), r(2), r(3), r(4)); };
         }),
         "step reward's safety part: -effort - slip_penalty slip - risk_weight collision_risk");
     return true;

@@ -73,10 +73,26 @@ TEST(ManipulationEnv, UnknownConditionAndBadOptionsAreInputErrors) {
   EXPECT_THROW(rl::make_env("manipulation", {{"weather", "fog"}}), InputError);
   EXPECT_THROW(rl::make_env("manipulation", {{"collision_penalty", -1.0}}), InputError);
   EXPECT_THROW(rl::make_env("manipulation", {{"actuator_noise_sd", "high"}}), InputError);
+  EXPECT_THROW(rl::make_env("manipulation", {{"effort_weight", -0.1}}), InputError);
   EXPECT_EQ(rl::make_env("manipulation", {{"condition", "heavy"}})->condition(), "heavy");
   // The noise option is the sd of the actuator_noise condition's gain.
   const auto noisy = rl::make_env("manipulation", {{"condition", "actuator_noise"}, {"actuator_noise_sd", 0.3}});
   EXPECT_DOUBLE_EQ((*noisy->ground_truth_scm())["mechanisms"]["actuator_gain"]["noise"]["sd"].get<double>(), 0.3);
+}
+
+TEST(ManipulationEnv, TheEffortWeightOptionChargesTheEnvAndItsScmAlike) {
+  // The same full-speed step costs 10x less effort at effort_weight 0.001, in the reward term
+  // and in the exported SCM's reward mechanism.
+  for (const double weight : {0.01, 0.001}) {
+    const auto env = rl::make_env("manipulation", {{"effort_weight", weight}});
+    env->reset(1);
+    Eigen::VectorXd a(4);
+    a << 1.0, 1.0, 0.0, -1.0;
+    const rl::Step step = env->step(a);
+    EXPECT_NEAR(step.reward_terms(term_effort), -2.0 * weight, 1e-15);
+    const nlohmann::json scm = *env->ground_truth_scm();
+    EXPECT_DOUBLE_EQ(scm["mechanisms"]["step_reward"]["params"]["effort_weight"].get<double>(), weight);
+  }
 }
 
 TEST(ManipulationEnv, ConditionTakesEffectAtTheNextReset) {
