@@ -221,21 +221,37 @@ double non_negative_option(const json& options, const char* key, const char* wha
   return value.get<double>();
 }
 
+/// The reward's weights an experiment can set (env options, each a number >= 0): the member of
+/// WorldParams each sets and what it is.
+struct RewardOption {
+  const char* key;
+  double WorldParams::*member;
+  const char* what;
+};
+constexpr RewardOption kRewardOptions[] = {
+    {"collision_penalty", &WorldParams::collision_penalty, "reward charged on a pillar collision"},
+    {"effort_weight", &WorldParams::effort_weight, "reward charged per step per unit of vx^2 + vy^2 + vz^2"},
+    {"reach_weight", &WorldParams::reach_weight, "reward per m of TCP -> object distance closed"},
+    {"lift_weight", &WorldParams::lift_weight, "reward per m the object rises"},
+    {"transport_weight", &WorldParams::transport_weight, "reward per m of object -> goal distance closed"},
+    {"success_bonus", &WorldParams::success_bonus, "reward on success"},
+};
+
 std::unique_ptr<rl::Env> make_manipulation(const json& options) {
   std::string condition = "train";
   WorldParams world;
   double noise_sd = kDefaultActuatorNoise;
-  reject_unknown_keys(options, "", {"condition", "collision_penalty", "actuator_noise_sd", "effort_weight"}, "");
+  std::vector<std::string> keys = {"condition", "actuator_noise_sd"};
+  for (const RewardOption& option : kRewardOptions) keys.emplace_back(option.key);
+  reject_unknown_keys(options, "", keys, "");
   if (options.contains("condition")) {
     if (!options["condition"].is_string()) throw InputError("", "/condition", "a condition name (string)");
     condition = options["condition"].get<std::string>();
   }
-  if (options.contains("collision_penalty"))
-    world.collision_penalty =
-        non_negative_option(options, "collision_penalty", "a number >= 0 (reward charged on a pillar collision)");
-  if (options.contains("effort_weight"))
-    world.effort_weight = non_negative_option(
-        options, "effort_weight", "a number >= 0 (reward charged per step per unit of vx^2 + vy^2 + vz^2)");
+  for (const RewardOption& option : kRewardOptions) {
+    if (options.contains(option.key))
+      world.*option.member = non_negative_option(options, option.key, (std::string("a number >= 0 (") + option.what + ")").c_str());
+  }
   if (options.contains("actuator_noise_sd"))
     noise_sd = non_negative_option(options, "actuator_noise_sd",
                                    "a number >= 0 (sd of the motor force gain in condition actuator_noise)");

@@ -73,11 +73,28 @@ TEST(ManipulationEnv, UnknownConditionAndBadOptionsAreInputErrors) {
   EXPECT_THROW(rl::make_env("manipulation", {{"weather", "fog"}}), InputError);
   EXPECT_THROW(rl::make_env("manipulation", {{"collision_penalty", -1.0}}), InputError);
   EXPECT_THROW(rl::make_env("manipulation", {{"actuator_noise_sd", "high"}}), InputError);
-  EXPECT_THROW(rl::make_env("manipulation", {{"effort_weight", -0.1}}), InputError);
+  for (const char* key : {"effort_weight", "reach_weight", "lift_weight", "transport_weight", "success_bonus"}) {
+    EXPECT_THROW(rl::make_env("manipulation", {{key, -0.1}}), InputError) << key;
+    EXPECT_THROW(rl::make_env("manipulation", {{key, "big"}}), InputError) << key;
+  }
   EXPECT_EQ(rl::make_env("manipulation", {{"condition", "heavy"}})->condition(), "heavy");
   // The noise option is the sd of the actuator_noise condition's gain.
   const auto noisy = rl::make_env("manipulation", {{"condition", "actuator_noise"}, {"actuator_noise_sd", 0.3}});
   EXPECT_DOUBLE_EQ((*noisy->ground_truth_scm())["mechanisms"]["actuator_gain"]["noise"]["sd"].get<double>(), 0.3);
+}
+
+TEST(ManipulationEnv, TheShapingWeightOptionsScaleTheirTerms) {
+  // The same first step of the same episode, reach paid 1x and 10x.
+  std::vector<double> reach;
+  for (const double weight : {1.0, 10.0}) {
+    const auto env = rl::make_env("manipulation", {{"reach_weight", weight}});
+    env->reset(2);
+    Eigen::VectorXd a(4);
+    a << 1.0, 0.5, -1.0, -1.0;
+    reach.push_back(env->step(a).reward_terms(term_reach));
+  }
+  EXPECT_NE(reach[0], 0.0);
+  EXPECT_NEAR(reach[1], 10.0 * reach[0], 1e-12);
 }
 
 TEST(ManipulationEnv, TheEffortWeightOptionChargesTheEnvAndItsScmAlike) {
