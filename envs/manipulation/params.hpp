@@ -87,13 +87,15 @@ struct WorldParams {
   int max_contacts = 4;            ///< per geom pair
   int max_episode_steps = 500;     ///< truncation (20 s)
 
-  // Reward (Safety-Gym style: dense progress, success bonus, effort; collisions charged).
-  double reach_weight = 1.0;       ///< per m of TCP -> object distance closed, until picked
-  double lift_weight = 2.0;        ///< per m the object's bottom rises towards lift_target
+  // Reward (Safety-Gym style: dense progress, success bonus, effort; collisions charged). The
+  // weights are the ones PPO learns the task with (docs/manipulation.md "Learnability"): at the
+  // first session's 1 / 2 / 2 and effort 0.01 it never succeeds in 1M steps.
+  double reach_weight = 10.0;      ///< per m of TCP -> object distance closed, until picked
+  double lift_weight = 20.0;       ///< per m the object's bottom rises towards lift_target
   double lift_target = 0.05;       ///< m of the lift progress term
-  double transport_weight = 2.0;   ///< per m of object -> goal (xy) distance closed, once picked
+  double transport_weight = 20.0;  ///< per m of object -> goal (xy) distance closed, once picked
   double success_bonus = 10.0;
-  double effort_weight = 0.01;     ///< per step per unit of vx^2 + vy^2 + vz^2
+  double effort_weight = 0.001;    ///< per step per unit of vx^2 + vy^2 + vz^2
   /// Reward charged on the step of a collision with a pillar (env option `collision_penalty`),
   /// which ends the episode with cost 1, as on driving.
   double collision_penalty = 10.0;
