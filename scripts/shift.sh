@@ -19,7 +19,8 @@
 #
 # Usage: scripts/shift.sh [--env driving|navigation|manipulation] [--quick] [--json] [--out DIR]
 #   --env     the tier (default driving: the WeatherShift table; scripts/driving_shift.sh is this)
-#   default   5 seeds x 1,000,000 steps per trained method, 100 evaluation episodes
+#   default   5 seeds x the tier's configs/ENV_ppo.json /train/total_steps per trained method (1M on
+#             driving and navigation, 3M on manipulation), 100 evaluation episodes
 #   --quick   3 seeds x 16,384 steps, 10 episodes (a smoke run for CI: a minute or two)
 #   --json    print cpo-compare's JSON document on stdout (progress and the table go to stderr)
 #   --out DIR where runs and tables go (default runs/ENV_shift, or runs/ENV_shift-quick)
@@ -77,7 +78,8 @@ if [[ $quick -eq 1 ]]; then
   posthoc_episodes="${SHIFT_POSTHOC_EPISODES:-1}"
   out="${out:-$root/runs/${env}_shift-quick}"
 else
-  seeds=(${SHIFT_SEEDS:-1 2 3 4 5}); steps="${SHIFT_STEPS:-1000000}"; episodes="${SHIFT_EPISODES:-100}"
+  # The tier's own budget: configs/ENV_ppo.json's /train/total_steps (read once jq is checked).
+  seeds=(${SHIFT_SEEDS:-1 2 3 4 5}); steps="${SHIFT_STEPS:-}"; episodes="${SHIFT_EPISODES:-100}"
   posthoc_episodes="${SHIFT_POSTHOC_EPISODES:-10}"
   out="${out:-$root/runs/${env}_shift}"
 fi
@@ -122,6 +124,8 @@ for tool in cpo-train cpo-eval cpo-compare; do
   [[ -x "$bin/$tool" ]] || { echo "shift: $bin/$tool is missing; build first (scripts/build.sh)" >&2; exit 2; }
 done
 command -v jq >/dev/null || { echo "shift: jq is needed (scripts/setup.sh installs it)" >&2; exit 2; }
+[[ -n "$steps" ]] || steps="$(jq -er '.train.total_steps' "$root/configs/${env}_ppo.json")" \
+  || { echo "shift: configs/${env}_ppo.json has no /train/total_steps (or set SHIFT_STEPS)" >&2; exit 2; }
 mkdir -p "$out"
 log() { echo "shift ($env): $*" >&2; }
 
