@@ -3,10 +3,11 @@
 # numbers beside ours (labelled as the paper's). Every target trains what it needs from scratch
 # into one run cache under --out (OUT/<tier>/<method>-seed<S>, shared by all targets, so `all`
 # never trains the same (config, seed) twice and a rerun resumes), evaluates, and tabulates with
-# cpo-compare (mean ± sd over the seeds, 95% CI, Welch t + Cohen's d against PPO).
+# cpo-compare (mean ± sd over the seeds, 95% CI, Welch t + Cohen's d against PPO, and with >= 3
+# methods a one-way ANOVA with Tukey HSD across them).
 #
 #   scripts/reproduce.sh TARGET [--quick] [--out DIR] [--jobs N] [--tiers "driving navigation"]
-#   TARGET: table3 | table4 | table5 | figure2 | all
+#   TARGET: table3 | table4 | table5 | figure2 | figure3 | figure4 | all | results
 #     table3   the safety protocol: CPO's collision rate, CFS and decision latency per tier (the
 #              paper's CARLA column = our driving tier, its TurtleBot3 column = our navigation
 #              tier) against the thresholds <= 10 %, >= 0.75, <= 200 ms, each marked met/missed
@@ -14,9 +15,17 @@
 #              return, CFS, latency, collision rate, sigma of return across the tier's conditions;
 #              a method a tier has no config for (DAC: configs/ENV_dac.json) is "not available"
 #     table5, figure2   CPO under SCM misspecification: cpo-sensitivity on configs/driving_cpo.json
+#     figure3  return against escalating perturbation strength, CPO vs PPO per tier (the table's
+#              runs, evaluated again at each strength: nothing retrained), mean with a 95% CI band
+#              over the evaluation episodes of all seeds. Strength axes (env options, cpo-eval
+#              --env-option): driving rain_intensity in condition train (0 0.25 0.5 0.75 1),
+#              navigation sector_dropout in condition sensor_dropout (0 0.125 0.25 0.5 0.75),
+#              manipulation actuator_noise_sd in condition actuator_noise (0 0.1 0.2 0.3 0.5)
+#     figure4  the lambda Pareto frontier on driving: CPO over a lambda grid (0 = PPO, the tuner's
+#              lambda* = configs/driving_cpo.json's /cpo/lambda, marked), CFS against the mean
+#              decision latency and CFS and return against lambda, in the train condition
 #     all      every target above
-#   figure3 (return against escalating perturbation strength) and figure4 (the lambda Pareto
-#   frontier) are not built yet: asking for them exits 2 saying so.
+#     results  only regenerate docs/results.md from the recorded full runs (docs/results/)
 #   --quick    3 seeds x 16,384 steps, 10 evaluation episodes (1 for post-hoc explainers): a smoke
 #              test of the pipeline; its numbers are labelled "quick" in every table
 #   --out DIR  the run cache and the tables (default runs/reproduce, runs/reproduce-quick)
@@ -24,21 +33,33 @@
 #   --tiers    the tiers of table3/table4 (default: driving navigation manipulation, those whose
 #              configs/ENV_ppo.json and configs/ENV_cpo.json exist)
 # Writes OUT/table3.{md,csv,json}, OUT/table4.{md,csv,json}, OUT/table5.* and OUT/figure2.* (from
-# cpo-sensitivity), and OUT/<tier>/ (the shift tables of each tier, scripts/shift.sh).
+# cpo-sensitivity), OUT/figure3.{png,csv,json,md}, OUT/figure4.{png,csv,json,md}, and OUT/<tier>/
+# (the run cache and the shift tables of each tier, scripts/shift.sh; figure3's and figure4's own
+# cpo-compare tables in OUT/figure3/<tier>/ and OUT/figure4/).
+# A full run (no --quick) whose settings are the defaults (no SHIFT_*/FIGURE*_ overrides) records
+# each target it ran in docs/results/ (its tables, the figures' CSV and PNG, TARGET.run.json: wall
+# time, machine, commit, command) and regenerates docs/results.md from every recorded target;
+# a target never run in full is marked "not run in full yet" there (CPO_RESULTS_DIR: another
+# directory than docs/).
+# Env: CPO_BUILD_DIR, CPO_LAUNCHER (a prefix command for every cpo-train / cpo-eval process, see
+# scripts/shift.sh and scripts/parallel_launcher.sh; cpo-sensitivity trains in its own process and
+# does not go through it), SHIFT_* (scripts/shift.sh), FIGURE3_STRENGTHS (one strength list for
+# every tier), FIGURE4_LAMBDAS (the grid; default "0 0.5 1 lambda* 2", 0 and lambda* always in),
+# FIGURE4_TUNING (a cpo-train --tune-lambda OUT/tuning/result.json whose "lambda" is lambda*).
 # Exit status: 0 when every run trained and evaluated (the paper's figures may be missed: they are
 # reported, not enforced), 1 on a failed run, 2 on bad usage.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bin="${CPO_BUILD_DIR:-$root/build}/bin"
 
-usage() { echo "usage: $0 table3|table4|table5|figure2|all [--quick] [--out DIR] [--jobs N] [--tiers \"T ...\"]" >&2; exit 2; }
+usage() { echo "usage: $0 table3|table4|table5|figure2|figure3|figure4|all|results [--quick] [--out DIR] [--jobs N] [--tiers \"T ...\"]" >&2; exit 2; }
 [[ $# -ge 1 ]] || usage
 target="$1"
 shift
+given_args="$*"
 case "$target" in
   -h | --help) sed -n '2,/^set -euo/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; exit 0 ;;
-  table3 | table4 | table5 | figure2 | all) ;;
-  figure3 | figure4) echo "reproduce: $target is not built yet (issue 19): no run of it exists to report" >&2; exit 2 ;;
+  table3 | table4 | table5 | figure2 | figure3 | figure4 | all | results) ;;
   *) usage ;;
 esac
 quick=0 out="" jobs=2 tiers=""
@@ -54,6 +75,13 @@ while [[ $# -gt 0 ]]; do
 done
 [[ "$jobs" =~ ^[1-9][0-9]*$ ]] || { echo "reproduce: --jobs expects an integer >= 1, got '$jobs'" >&2; exit 2; }
 command -v jq >/dev/null || { echo "reproduce: jq is needed (scripts/setup.sh installs it)" >&2; exit 2; }
+results_dir="${CPO_RESULTS_DIR:-$root/docs}"
+if [[ "$target" == results ]]; then
+  # shellcheck source=scripts/results_md.sh
+  source "$root/scripts/results_md.sh"
+  write_results_md "$results_dir"
+  exit 0
+fi
 for tool in cpo-train cpo-eval cpo-compare cpo-sensitivity; do
   [[ -x "$bin/$tool" ]] || { echo "reproduce: $bin/$tool is missing; build first (scripts/build.sh)" >&2; exit 2; }
 done
@@ -77,15 +105,55 @@ mkdir -p "$out"
 log() { echo "reproduce: $*" >&2; }
 want() { [[ "$target" == all || " $* " == *" $target "* ]]; }
 
-# shift_tier TIER METHODS: the tier's runs and shift table into OUT/TIER (scripts/shift.sh resumes
-# what exists, so the targets share the cache).
+# shift_tier TIER METHODS [REPORT [CONDITIONS]]: the tier's runs in OUT/TIER (scripts/shift.sh
+# resumes what exists, so the targets share the cache) and its cpo-compare table in REPORT
+# (default OUT/TIER) over CONDITIONS (default SHIFT_CONDITIONS or the tier's).
 shift_tier() {
-  local tier="$1" methods="$2" args=(--env "$tier" --json --out "$out/$tier")
+  local tier="$1" methods="$2" report="${3:-$out/$1}" conditions="${4:-${SHIFT_CONDITIONS:-}}"
+  local args=(--env "$tier" --json --out "$out/$tier")
   [[ $quick -eq 1 ]] && args+=(--quick)
-  log "$tier: $methods"
-  SHIFT_METHODS="$methods" SHIFT_JOBS="$jobs" CPO_BUILD_DIR="${CPO_BUILD_DIR:-$root/build}" \
-    "$root/scripts/shift.sh" "${args[@]}" >/dev/null 2>"$out/$tier.log" \
-    || { log "$tier failed (log: $out/$tier.log)"; tail -5 "$out/$tier.log" >&2; return 1; }
+  log "$tier: $methods${conditions:+ (conditions: $conditions)}"
+  mkdir -p "$report"
+  SHIFT_METHODS="$methods" SHIFT_JOBS="$jobs" SHIFT_REPORT_DIR="$report" SHIFT_CONDITIONS="$conditions" \
+    CPO_BUILD_DIR="${CPO_BUILD_DIR:-$root/build}" \
+    "$root/scripts/shift.sh" "${args[@]}" >/dev/null 2>"$report.log" \
+    || { log "$tier failed (log: $report.log)"; tail -5 "$report.log" >&2; return 1; }
+}
+
+# A full run with the default settings is recorded in docs/results/ (see the header).
+record=0
+if [[ $quick -eq 0 ]]; then
+  record=1
+  for variable in SHIFT_SEEDS SHIFT_STEPS SHIFT_EPISODES SHIFT_POSTHOC_EPISODES SHIFT_CONDITIONS FIGURE3_STRENGTHS \
+    FIGURE4_LAMBDAS FIGURE4_TUNING; do
+    if [[ -n "${!variable:-}" ]]; then
+      record=0
+      log "$variable is set: this full run is not recorded in $results_dir/results.md (its settings are not the defaults)"
+    fi
+  done
+fi
+# shellcheck source=scripts/results_md.sh
+source "$root/scripts/results_md.sh"
+command_line="scripts/reproduce.sh $target $given_args"
+# finished TARGET START FILES...: records TARGET's full run (wall time since START) in docs/results/.
+finished() {
+  local name="$1" start="$2"
+  shift 2
+  log "$name ($label) done in $((SECONDS - start)) s"
+  [[ $record -eq 1 ]] || return 0
+  # The runs a target read from the cache may have been trained by an earlier invocation (or
+  # copied in): their own training time is recorded beside the wall time.
+  local runs=() tier
+  case "$name" in
+    table3 | figure3) for tier in $tiers; do runs+=("$out/$tier"/{ppo,cpo}-seed*.train.json); done ;;
+    table4) for tier in $tiers; do runs+=("$out/$tier"/*-seed*.train.json); done ;;
+    figure4) runs+=("$out/driving"/{ppo,cpo,cpo_lambda*}-seed*.train.json) ;;
+  esac
+  local train_seconds=null
+  local existing=()
+  for run in "${runs[@]}"; do [[ -f "$run" ]] && existing+=("$run"); done
+  [[ ${#existing[@]} -gt 0 ]] && train_seconds="$(jq -s '[.[] | .global_step / .sps] | add | round' "${existing[@]}")"
+  record_result "$results_dir" "$name" $((SECONDS - start)) "$command_line" "$tiers" "$train_seconds" "${#existing[@]}" "$@"
 }
 
 # The methods a tier runs for the tables asked for: table4 needs the baselines too.
@@ -143,6 +211,7 @@ if want table3; then
       "\($t),latency_mean_ms,\($v.latency_mean_ms.mean),\($v.latency_mean_ms.sd),\($v.latency_mean_ms.n),200,\($v.met.latency_ms)")' \
     "$out/table3.json" >"$out/table3.csv"
   cat "$out/table3.md" >&2
+  finished table3 "$t0" "$out/table3.md" "$out/table3.csv" "$out/table3.json"
 fi
 
 if want table4; then
@@ -168,7 +237,8 @@ if want table4; then
               aggregate: (if ([$per[] | select(. == null)] | length) > 0 then null else
                 ["return", "cfs", "latency_mean_ms", "collision_rate", "stability"]
                 | map(. as $k | {key: $k, value: ([$per[] | .[$k].mean] | if any(. == null) then null else add / length end)})
-                | from_entries end)})}) | from_entries)}' >"$out/table4.json"
+                | from_entries end)})}) | from_entries),
+         anova: ($tiers | map({key: ., value: ($t[.].anova.train // null)}) | from_entries)}' >"$out/table4.json"
   jq -r '
     def f(k): if . == null then "not available" elif .[k] == null then "n/a"
       elif k == "collision_rate" then "\(.[k] * 1000 | round / 10) %" else "\(.[k] * 1000 | round / 1000)" end;
@@ -181,15 +251,23 @@ if want table4; then
     (.methods | to_entries[] | .key as $m | .value as $v
       | (($v.per_tier | to_entries[] | "| \($m) | \(.key) | \(.value | c("return")) | \(.value | c("cfs")) | \(.value | c("latency_mean_ms")) | \(.value | c("collision_rate")) | \(.value | c("stability")) |"),
          "| \($m) | **aggregate** | \($v.aggregate | f("return")) | \($v.aggregate | f("cfs")) | \($v.aggregate | f("latency_mean_ms")) | \($v.aggregate | f("collision_rate")) | \($v.aggregate | f("stability")) |",
-         (if $t.paper[$m] then "| \($m) (paper) | aggregate | \($t.paper[$m] | f("return")) | \($t.paper[$m] | f("cfs")) | \($t.paper[$m] | f("latency_mean_ms")) | \($t.paper[$m] | f("collision_rate")) | \($t.paper[$m] | f("stability")) |" else empty end)))
+         (if $t.paper[$m] then "| \($m) (paper) | aggregate | \($t.paper[$m] | f("return")) | \($t.paper[$m] | f("cfs")) | \($t.paper[$m] | f("latency_mean_ms")) | \($t.paper[$m] | f("collision_rate")) | \($t.paper[$m] | f("stability")) |" else empty end))),
+    "", "One-way ANOVA across the methods in each tier'"'"'s train condition (F (df), p; Tukey HSD pairs in OUT/<tier>/table.md and table.json):", "",
+    "| tier | methods | return | CFS | latency (ms, mean) | collision rate |", "|---|---|---|---|---|---|",
+    (.anova | to_entries[] | .key as $tier | .value as $a
+      | def av(k): if $a == null or $a[k] == null then "n/a" else
+            "F = \($a[k].f | if . == null then "n/a" else . * 100 | round / 100 end) (\($a[k].df_between), \($a[k].df_within)), p = \($a[k].p | if . == null then "n/a" elif . < 0.0001 then "< 0.0001" else . * 10000 | round / 10000 end)" end;
+        "| \($tier) | \(if $a == null or $a.return == null then "fewer than 3" else $a.return.methods | join(", ") end) | \(av("return")) | \(av("cfs")) | \(av("latency_mean_ms")) | \(av("collision_rate")) |")
     ' "$out/table4.json" >"$out/table4.md"
   jq -r '"method,tier,metric,mean,sd,n", (.methods | to_entries[] | .key as $m | .value.per_tier | to_entries[] | .key as $tier
     | .value | select(. != null) | to_entries[] | select(.value != null) | "\($m),\($tier),\(.key),\(.value.mean),\(.value.sd),\(.value.n)")' \
     "$out/table4.json" >"$out/table4.csv"
   cat "$out/table4.md" >&2
+  finished table4 "$t0" "$out/table4.md" "$out/table4.csv" "$out/table4.json"
 fi
 
 if want table5 figure2; then
+  t5=$SECONDS
   # cpo-sensitivity makes Table 5 and Figure 2 together (and resumes its own runs).
   args=(--config "$root/configs/driving_cpo.json" --jobs "$jobs" --out "$out/sensitivity")
   [[ $quick -eq 1 ]] && args+=(--quick)
@@ -200,5 +278,24 @@ if want table5 figure2; then
     [[ -f "$out/sensitivity/$f" ]] && cp "$out/sensitivity/$f" "$out/$f"
   done
   [[ -f "$out/table5.md" ]] && cat "$out/table5.md" >&2
+  want table5 && finished table5 "$t5" "$out/table5.md" "$out/table5.csv" "$out/table5.json"
+  want figure2 && finished figure2 "$t5" "$out/figure2.png" "$out/figure2.csv"
 fi
+
+if want figure3; then
+  # shellcheck source=scripts/reproduce_figures.sh
+  source "$root/scripts/reproduce_figures.sh"
+  t3=$SECONDS
+  figure3 || exit 1
+  finished figure3 "$t3" "$out/figure3.md" "$out/figure3.csv" "$out/figure3.json" "$out/figure3.png"
+fi
+
+if want figure4; then
+  # shellcheck source=scripts/reproduce_figures.sh
+  source "$root/scripts/reproduce_figures.sh"
+  t4=$SECONDS
+  figure4 || exit 1
+  finished figure4 "$t4" "$out/figure4.md" "$out/figure4.csv" "$out/figure4.json" "$out/figure4.png"
+fi
+[[ $record -eq 1 ]] && write_results_md "$results_dir"
 log "$target ($label) done in $((SECONDS - t0)) s; tables in $out"

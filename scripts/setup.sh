@@ -7,7 +7,7 @@ packages=(
   libeigen3-dev libbox2d-dev libode-dev libcli11-dev nlohmann-json3-dev libspdlog-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   liblcm-dev liblcm-bin libglib2.0-dev iproute2
-  gnuplot-nox jq
+  gnuplot-nox jq parallel
 )
 
 missing=()

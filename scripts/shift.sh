@@ -24,16 +24,22 @@
 #   --json    print cpo-compare's JSON document on stdout (progress and the table go to stderr)
 #   --out DIR where runs and tables go (default runs/ENV_shift, or runs/ENV_shift-quick)
 # Env: CPO_BUILD_DIR (default build), SHIFT_SEEDS (e.g. "1 2 3"), SHIFT_STEPS, SHIFT_EPISODES,
-#      SHIFT_CONDITIONS (default: the tier's, train first), SHIFT_JOBS (runs trained/evaluated at
+#      SHIFT_CONDITIONS (default: the tier's, train first; NAME@KEY=VALUE is condition NAME with
+#      the env option KEY=VALUE, cpo-eval --env-option, e.g. train@rain_intensity=0.5), SHIFT_JOBS (runs trained/evaluated at
 #      once, default 2; each uses one thread),
 #      SHIFT_METHODS (default "ppo cpo ppo_screen cpo_screen": method M trains configs/ENV_M.json,
 #      M=FILE trains FILE (ablations), M_screen evaluates M's runs behind the screen, M_shap and
 #      M_lime explain M's runs post hoc with KernelSHAP / LIME (cpo-eval --explainer; the PPO+SHAP
 #      and PPO+LIME baselines: the same policy, so only CFS and latency are theirs); ppo, the
 #      baseline, first), SHIFT_POSTHOC_EPISODES (episodes of an M_shap / M_lime evaluation, every
-#      decision explained post hoc: default 10, --quick 1; KernelSHAP takes ~0.1 s per decision).
-# Writes DIR/table.md, DIR/table.csv, DIR/table.json, DIR/goals.md, DIR/cue_attribution.md and
-# DIR/timing.tsv.
+#      decision explained post hoc: default 10, --quick 1; KernelSHAP takes ~0.1 s per decision),
+#      SHIFT_REPORT_DIR (where the tables go, default DIR: another target sharing DIR's run cache
+#      writes its own tables elsewhere),
+#      CPO_LAUNCHER (a prefix command for every cpo-train and cpo-eval process, e.g. "srun -n1 -c2"
+#      or scripts/parallel_launcher.sh: a scheduler runs them elsewhere, DIR on a shared
+#      filesystem; default none: they run here).
+# Writes REPORT/table.md, REPORT/table.csv, REPORT/table.json, REPORT/goals.md,
+# REPORT/cue_attribution.md and REPORT/timing.tsv (REPORT = SHIFT_REPORT_DIR or DIR).
 # Rerunning with the same DIR resumes: finished trainings and evaluations are kept, a killed
 # training continues from its last checkpoint (cpo-train --resume), a killed evaluation is redone.
 # Exit status: 0 when every run trained and evaluated (the research goals may be missed: they
@@ -82,6 +88,7 @@ else
   out="${out:-$root/runs/${env}_shift}"
 fi
 jobs_max="${SHIFT_JOBS:-2}"
+read -ra launcher <<<"${CPO_LAUNCHER:-}"
 conditions=(${SHIFT_CONDITIONS:-$tier_conditions})
 [[ "${conditions[0]}" == train ]] || { echo "shift: SHIFT_CONDITIONS must start with train (the reference condition)" >&2; exit 2; }
 [[ " ${conditions[*]} " == *" $shift_condition "* ]] || shift_condition="${conditions[1]:-train}"
@@ -122,7 +129,8 @@ for tool in cpo-train cpo-eval cpo-compare; do
   [[ -x "$bin/$tool" ]] || { echo "shift: $bin/$tool is missing; build first (scripts/build.sh)" >&2; exit 2; }
 done
 command -v jq >/dev/null || { echo "shift: jq is needed (scripts/setup.sh installs it)" >&2; exit 2; }
-mkdir -p "$out"
+report="${SHIFT_REPORT_DIR:-$out}"
+mkdir -p "$out" "$report"
 log() { echo "shift ($env): $*" >&2; }
 
 # The jobs below run in the background under `|| touch`, where bash ignores `set -e`: every
@@ -135,10 +143,10 @@ train() {
   local start=$SECONDS
   if [[ -f "$run/config.json" ]]; then
     log "resuming $run"
-    "$bin/cpo-train" --resume "$run" --threads 1 --json --log-level warn >"$run.train.json.tmp" || return 1
+    "${launcher[@]}" "$bin/cpo-train" --resume "$run" --threads 1 --json --log-level warn >"$run.train.json.tmp" || return 1
   else
     rm -rf "$run"
-    "$bin/cpo-train" --config "${config_of[$method]}" --seed "$seed" \
+    "${launcher[@]}" "$bin/cpo-train" --config "${config_of[$method]}" --seed "$seed" \
       --set "/train/total_steps=$steps" --threads 1 --out "$run" --json --log-level warn >"$run.train.json.tmp" \
       || return 1
   fi
@@ -165,11 +173,15 @@ evaluate() {
   for condition in "${conditions[@]}"; do
     file="$(eval_file "$method" "$seed" "$condition")"
     [[ -s "$file" ]] && continue
+    # NAME@KEY=VALUE: condition NAME with the env option KEY=VALUE (a perturbation strength).
+    local options=()
+    [[ "$condition" == *@* ]] && options=(--env-option "${condition#*@}")
     (
       flock 9
       rm -f "$run/traces.jsonl"
-      "$bin/cpo-eval" --run "$run" --condition "$condition" --episodes "$n" --explain --screen "$screen" \
-        --explainer "$explainer" --json --log-level warn --out "$file.tmp" >/dev/null || exit 1
+      "${launcher[@]}" "$bin/cpo-eval" --run "$run" --condition "${condition%%@*}" "${options[@]}" --episodes "$n" \
+        --explain --screen "$screen" --explainer "$explainer" --json --log-level warn --out "$file.tmp" >/dev/null \
+        || exit 1
       mv "$run/traces.jsonl" "${file%.json}.traces.jsonl" && mv "$file.tmp" "$file"
     ) 9>"$run.lock" || return 1
   done
@@ -198,12 +210,12 @@ in_parallel train "${trained[@]}" || { log "a training failed"; exit 1; }
 t1=$SECONDS
 in_parallel evaluate "${methods[@]}" || { log "an evaluation failed"; exit 1; }
 t2=$SECONDS
-printf 'stage\tseconds\nscript_train\t%d\nscript_evaluate\t%d\n' $((t1 - t0)) $((t2 - t1)) >"$out/timing.tsv"
+printf 'stage\tseconds\nscript_train\t%d\nscript_evaluate\t%d\n' $((t1 - t0)) $((t2 - t1)) >"$report/timing.tsv"
 for method in "${trained[@]}"; do
   for seed in "${seeds[@]}"; do
     # The run's own training time (this process's loop), stable across resumed invocations.
     printf '%s-seed%s\t%.0f\n' "$method" "$seed" \
-      "$(jq '.global_step / .sps' "$out/$method-seed$seed.train.json")" >>"$out/timing.tsv"
+      "$(jq '.global_step / .sps' "$out/$method-seed$seed.train.json")" >>"$report/timing.tsv"
   done
 done
 
@@ -217,9 +229,9 @@ done
 paper=()
 [[ -f "$root/configs/paper/${env}_shift.json" ]] && paper=(--paper "$root/configs/paper/${env}_shift.json")
 "$bin/cpo-compare" "${compare_args[@]}" --baseline ppo --reference-condition train \
-  "${paper[@]}" --markdown "$out/table.md" --csv "$out/table.csv" \
-  --json --log-level warn >"$out/table.json.tmp"
-mv "$out/table.json.tmp" "$out/table.json"
+  "${paper[@]}" --markdown "$report/table.md" --csv "$report/table.csv" \
+  --json --log-level warn >"$report/table.json.tmp"
+mv "$report/table.json.tmp" "$report/table.json"
 
 # The issue's goal figures (the paper's claims), checked on our numbers for each CPO variant;
 # reported, not enforced.
@@ -255,7 +267,7 @@ jq -r --arg shift "$shift_condition" --argjson success_goal "$success_goal" '
     (($t | m($c; "train"; "latency_p99_ms")) as $p99
      | "| \($c) " + row("decision + explanation latency p99 on train"; "\($p99 | num) ms"; "<= 1 ms";
         (if $p99 == null then null else $p99 <= 1 end)))
-' "$out/table.json" >"$out/goals.md"
+' "$report/table.json" >"$report/goals.md"
 
 # Each policy's attribution to the spurious cue: the cue's row and output column of its
 # attribution matrix (cpo-eval's "attribution"), mean ± sd over the seeds, per condition.
@@ -277,13 +289,13 @@ jq -r --arg shift "$shift_condition" --argjson success_goal "$success_goal" '
     done
     echo "$row"
   done
-} >"$out/cue_attribution.md"
+} >"$report/cue_attribution.md"
 
 summary="$(printf '%s\n\nGoals:\n\n%s\n\nAttribution to the spurious cue %s (%s column; the reference controller: 0):\n\n%s\n\nTime: training %d s, evaluation %d s in this invocation (per-run training seconds in %s).\n' \
-  "$(cat "$out/table.md")" "$(cat "$out/goals.md")" "${cue[0]}" "${cue[1]}" "$(cat "$out/cue_attribution.md")" $((t1 - t0)) $((t2 - t1)) "$out/timing.tsv")"
+  "$(cat "$report/table.md")" "$(cat "$report/goals.md")" "${cue[0]}" "${cue[1]}" "$(cat "$report/cue_attribution.md")" $((t1 - t0)) $((t2 - t1)) "$report/timing.tsv")"
 if [[ $json -eq 1 ]]; then
   echo "$summary" >&2
-  cat "$out/table.json"
+  cat "$report/table.json"
 else
   echo "$summary"
 fi

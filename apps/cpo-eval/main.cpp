@@ -79,6 +79,13 @@ int main(int argc, char** argv) {
                  "run's /cpo/screen/enabled. Its settings are the run's /cpo/screen section")
       ->check(CLI::IsMember({"on", "off"}))
       ->needs(run_option);
+  std::vector<std::string> env_options;
+  app.add_option("--env-option", env_options,
+                 "with --run: set an env option for this evaluation over the run's /env/options, VALUE as JSON "
+                 "(a number, true/false, or else a string), e.g. rain_intensity=0.5 (driving), sector_dropout=0.4 "
+                 "(navigation), actuator_noise_sd=0.3 (manipulation); repeatable; recorded as \"env_options\"")
+      ->type_name("KEY=VALUE")
+      ->needs(run_option);
   app.add_option("--out", out, "also write the eval JSON here (default with --run: RUN/eval.json)")->type_name("FILE");
   run_option->excludes(env_option);
 
@@ -98,6 +105,15 @@ int main(int argc, char** argv) {
       if (explain) options.traces = run.traces_jsonl();
       if (!screen.empty()) options.screen = screen == "on";
       options.explainer = cpo::explain::parse_explainer_kind(explainer, "<command line>", "--explainer");
+      for (const std::string& setting : env_options) {
+        const std::size_t equals = setting.find('=');
+        if (equals == std::string::npos || equals == 0)
+          throw cpo::InputError("--env-option", setting, "KEY=VALUE (an env option and its value)");
+        const std::string value = setting.substr(equals + 1);
+        cpo::json parsed = cpo::json::parse(value, nullptr, false);
+        if (parsed.is_discarded()) parsed = value;  // not JSON: the text itself
+        options.env_options[setting.substr(0, equals)] = parsed;
+      }
       report = cpo::eval::evaluate_run(run, options).document;
       cpo::write_json_atomic(run.eval_json(), report);
     } else {

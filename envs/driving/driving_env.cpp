@@ -59,8 +59,8 @@ rl::EnvSpec make_spec(const WorldParams& w) {
 
 }  // namespace
 
-DrivingEnv::DrivingEnv(const std::string& condition, WorldParams world)
-    : spec_(make_spec(world)), sim_(std::move(world)) {
+DrivingEnv::DrivingEnv(const std::string& condition, WorldParams world, std::optional<double> rain_intensity)
+    : spec_(make_spec(world)), rain_intensity_(rain_intensity), sim_(std::move(world)) {
   register_driving_mechanisms();
   set_condition(condition);
 }
@@ -70,8 +70,14 @@ void DrivingEnv::set_condition(const std::string& condition) {
   condition_ = condition;
 }
 
+ConditionParams DrivingEnv::drawn_condition() const {
+  ConditionParams params = condition_params(condition_);
+  if (rain_intensity_) params.rain_lo = params.rain_hi = *rain_intensity_;
+  return params;
+}
+
 Eigen::VectorXd DrivingEnv::reset(std::uint64_t seed) {
-  sim_.reset(condition_params(condition_), seed);
+  sim_.reset(drawn_condition(), seed);
   values_ = sim_.scm_values();
   episode_over_ = false;
   return render(values_);
@@ -145,7 +151,7 @@ Eigen::VectorXd DrivingEnv::render(const Values& v) const {
 }
 
 std::optional<json> DrivingEnv::ground_truth_scm() const {
-  return ground_truth_scm_json(sim_.world(), condition_params(condition_));
+  return ground_truth_scm_json(sim_.world(), drawn_condition());
 }
 
 Eigen::VectorXd DrivingEnv::scm_values() const {
@@ -207,7 +213,8 @@ namespace {
 std::unique_ptr<rl::Env> make_driving(const json& options) {
   std::string condition = "train";
   WorldParams world;
-  reject_unknown_keys(options, "", {"condition", "collision_penalty"}, "");
+  std::optional<double> rain_intensity;
+  reject_unknown_keys(options, "", {"condition", "collision_penalty", "rain_intensity"}, "");
   if (options.contains("condition")) {
     if (!options["condition"].is_string()) throw InputError("", "/condition", "a condition name (string)");
     condition = options["condition"].get<std::string>();
@@ -218,8 +225,14 @@ std::unique_ptr<rl::Env> make_driving(const json& options) {
       throw InputError("", "/collision_penalty", "a number >= 0 (reward charged on a collision)");
     world.collision_penalty = penalty.get<double>();
   }
+  if (options.contains("rain_intensity")) {
+    const json& rain = options["rain_intensity"];
+    if (!rain.is_number() || !(rain.get<double>() >= 0.0 && rain.get<double>() <= 1.0))
+      throw InputError("", "/rain_intensity", "a number in [0, 1] (every episode's rain, instead of the condition's draw)");
+    rain_intensity = rain.get<double>();
+  }
   try {
-    return std::make_unique<DrivingEnv>(condition, std::move(world));
+    return std::make_unique<DrivingEnv>(condition, std::move(world), rain_intensity);
   } catch (const InputError& error) {
     throw InputError("", "/condition", error.expected());
   }

@@ -3,6 +3,7 @@
 /// rendered from SCM values (plus the step's stored noise draws and the world's geometry), so
 /// observe(values) is the same function the simulator uses for its own observations.
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "envs/driving/sim.hpp"
@@ -19,8 +20,11 @@ enum ObsFeature : int {
 
 class DrivingEnv final : public rl::Env {
  public:
-  /// An env in `condition` (InputError for an unknown name).
-  explicit DrivingEnv(const std::string& condition = "train", WorldParams world = {});
+  /// An env in `condition` (InputError for an unknown name). `rain_intensity` (in [0, 1], env
+  /// option `rain_intensity`) fixes every episode's rain instead of the condition's draw (the
+  /// strength axis of reproduce.sh figure3); the rest of the condition is unchanged.
+  explicit DrivingEnv(const std::string& condition = "train", WorldParams world = {},
+                      std::optional<double> rain_intensity = std::nullopt);
 
   const rl::EnvSpec& spec() const override { return spec_; }
   Eigen::VectorXd reset(std::uint64_t seed) override;
@@ -46,9 +50,12 @@ class DrivingEnv final : public rl::Env {
 
  private:
   Eigen::VectorXd render(const Values& values) const;
+  /// The selected condition's parameters with the rain_intensity option applied.
+  ConditionParams drawn_condition() const;
 
   rl::EnvSpec spec_;
   std::string condition_;  // selected (rl::Env::condition()); the sim took its parameters at reset
+  std::optional<double> rain_intensity_;
   DrivingSim sim_;
   Values values_{};
   bool episode_over_ = true;

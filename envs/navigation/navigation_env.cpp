@@ -53,8 +53,9 @@ rl::EnvSpec make_spec(const RobotModel& robot, const WorldParams& world) {
 
 }  // namespace
 
-NavigationEnv::NavigationEnv(const std::string& condition, RobotModel robot, WorldParams world)
-    : spec_(make_spec(robot, world)), sim_(std::move(robot), world) {
+NavigationEnv::NavigationEnv(const std::string& condition, RobotModel robot, WorldParams world,
+                             std::optional<double> sector_dropout)
+    : spec_(make_spec(robot, world)), sector_dropout_(sector_dropout), sim_(std::move(robot), world) {
   register_navigation_mechanisms();
   set_condition(condition);
 }
@@ -74,8 +75,14 @@ void NavigationEnv::refresh() {
   goal_heading_error_ = wrap_angle(goal[1] - values_[Var::goal_heading]);
 }
 
+ConditionParams NavigationEnv::drawn_condition() const {
+  ConditionParams params = condition_params(condition_);
+  if (sector_dropout_) params.sector_dropout = *sector_dropout_;
+  return params;
+}
+
 Eigen::VectorXd NavigationEnv::reset(std::uint64_t seed) {
-  sim_.reset(condition_params(condition_), seed);
+  sim_.reset(drawn_condition(), seed);
   refresh();
   episode_over_ = false;
   return render(values_);
@@ -123,7 +130,7 @@ Eigen::VectorXd NavigationEnv::render(const Values& v) const {
 }
 
 std::optional<json> NavigationEnv::ground_truth_scm() const {
-  return ground_truth_scm_json(sim_.robot(), sim_.world(), sim_.camera(), condition_params(condition_));
+  return ground_truth_scm_json(sim_.robot(), sim_.world(), sim_.camera(), drawn_condition());
 }
 
 Eigen::VectorXd NavigationEnv::scm_values() const { return Eigen::Map<const Eigen::VectorXd>(values_.data(), kVarCount); }
@@ -190,7 +197,7 @@ std::unique_ptr<rl::Env> NavigationEnv::clone() const { return std::make_unique<
 namespace {
 
 std::unique_ptr<rl::Env> make_navigation(const json& options) {
-  reject_unknown_keys(options, "", {"condition", "robot", "collision_penalty"}, "");
+  reject_unknown_keys(options, "", {"condition", "robot", "collision_penalty", "sector_dropout"}, "");
   std::string condition = "train";
   if (options.contains("condition")) {
     if (!options["condition"].is_string()) throw InputError("", "/condition", "a condition name (string)");
@@ -208,8 +215,16 @@ std::unique_ptr<rl::Env> make_navigation(const json& options) {
       throw InputError("", "/collision_penalty", "a number >= 0 (reward charged on a collision)");
     world.collision_penalty = penalty.get<double>();
   }
+  std::optional<double> sector_dropout;
+  if (options.contains("sector_dropout")) {
+    const json& p = options["sector_dropout"];
+    if (!p.is_number() || !(p.get<double>() >= 0.0 && p.get<double>() <= 1.0))
+      throw InputError("", "/sector_dropout",
+                       "a number in [0, 1] (P(a 15-degree scan sector is missing) under the LiDAR fault of sensor_dropout)");
+    sector_dropout = p.get<double>();
+  }
   try {
-    return std::make_unique<NavigationEnv>(condition, std::move(robot), world);
+    return std::make_unique<NavigationEnv>(condition, std::move(robot), world, sector_dropout);
   } catch (const InputError& error) {
     throw InputError("", "/condition", error.expected());
   }

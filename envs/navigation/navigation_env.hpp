@@ -4,6 +4,7 @@
 /// through the feature code a robot runs (features.hpp), so observe(values) is the function
 /// the simulator uses for its own observations.
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "envs/navigation/features.hpp"
@@ -15,7 +16,11 @@ namespace cpo::envs::navigation {
 class NavigationEnv final : public rl::Env {
  public:
   /// An env in `condition` (InputError for an unknown name) with `robot`.
-  explicit NavigationEnv(const std::string& condition = "train", RobotModel robot = burger(), WorldParams world = {});
+  /// `sector_dropout` (in [0, 1], env option `sector_dropout`) replaces the probability that a
+  /// 15-degree sector of a scan is missing under a LiDAR fault (condition sensor_dropout; 0.25
+  /// otherwise): the strength axis of reproduce.sh figure3.
+  explicit NavigationEnv(const std::string& condition = "train", RobotModel robot = burger(), WorldParams world = {},
+                         std::optional<double> sector_dropout = std::nullopt);
 
   const rl::EnvSpec& spec() const override { return spec_; }
   Eigen::VectorXd reset(std::uint64_t seed) override;
@@ -40,9 +45,12 @@ class NavigationEnv final : public rl::Env {
 
  private:
   Eigen::VectorXd render(const Values& values) const;
+  /// The selected condition's parameters with the sector_dropout option applied.
+  ConditionParams drawn_condition() const;
 
   rl::EnvSpec spec_;
   std::string condition_;
+  std::optional<double> sector_dropout_;
   NavigationSim sim_;
   Values values_{};
   /// The odometry's readings less the true values they measure, at the current step.

@@ -137,6 +137,19 @@ void validate_eval_document(const json& document, const std::string& file) {
     checked_number(document, "/cfs", -inf, 1.0, true, file);
   }
   require_name("/env");
+  if (const json* options = json_detail::find(document, "/env_options"); options != nullptr && !options->is_object())
+    json_detail::throw_mismatch(file, "/env_options", "an object {option: value} (cpo-eval --env-option)", *options);
+}
+
+std::string condition_label(const json& document) {
+  std::string label = document.at("condition").get<std::string>();
+  if (const auto options = document.find("env_options"); options != document.end()) {
+    for (const auto& [key, value] : options->items()) {
+      label += "@" + key + "=";
+      label += value.is_string() ? value.get<std::string>() : value.dump();
+    }
+  }
+  return label;
 }
 
 EvalDocument read_eval_document(const std::string& method, const std::string& file) {
@@ -161,6 +174,8 @@ struct CollectedRuns {
   RunValues values;
   std::map<std::string, std::vector<std::string>> runs_of;  ///< per method, runs in first-seen order
   std::set<std::string> present_metrics;
+  /// (method, group) -> each run's return over its episodes (documents that give "episodes").
+  std::map<std::pair<std::string, std::string>, std::vector<Summary>> episode_parts;
 };
 
 /// Validates each document and files its metrics under (method, run, condition); fills the
@@ -171,7 +186,7 @@ CollectedRuns collect_runs(std::span<const EvalDocument> documents, Comparison& 
     if (std::find(result.methods.begin(), result.methods.end(), doc.method) == result.methods.end())
       result.methods.push_back(doc.method);
     validate_eval_document(doc.document, doc.file);
-    const std::string cond = doc.document.at("condition").get<std::string>();
+    const std::string cond = condition_label(doc.document);
     if (cond == kAcrossGroup) throw InputError(doc.file, "/condition", std::string("a condition not named ") + kAcrossGroup);
     const std::string run = doc.document.at("run").get<std::string>();
     auto& by_condition = collected.values[{doc.method, run}];
@@ -182,6 +197,15 @@ CollectedRuns collect_runs(std::span<const EvalDocument> documents, Comparison& 
     if (by_condition.empty()) collected.runs_of[doc.method].push_back(run);
     if (std::find(result.groups.begin(), result.groups.end(), cond) == result.groups.end()) result.groups.push_back(cond);
     auto& metrics = by_condition[cond];
+    if (const json* episodes = json_detail::find(doc.document, "/episodes"); episodes != nullptr) {
+      Summary part;
+      part.n = episodes->get<std::size_t>();
+      part.mean = doc.document.at("return").at("mean").get<double>();
+      const json* sd = json_detail::find(doc.document, "/return/sd");
+      part.sd = sd != nullptr && sd->is_number() ? sd->get<double>() : kUndefinedStatistic;
+      // Without an sd a run of several episodes cannot be pooled: its episodes are left out.
+      if (part.n == 1 || std::isfinite(part.sd)) collected.episode_parts[{doc.method, cond}].push_back(part);
+    }
     for (const MetricColumn& c : kColumns) {
       if (c.pointer.empty()) continue;
       const json* v = json_detail::find(doc.document, c.pointer);
@@ -264,6 +288,29 @@ void test_against_baseline(Comparison& result) {
   }
 }
 
+/// One-way ANOVA and Tukey HSD of every (group, metric) across the methods with values there.
+void anova_across_methods(Comparison& result) {
+  for (const std::string& group : result.groups) {
+    for (const std::string& metric : result.metrics) {
+      MetricAnova test{group, metric, {}, {}, {}};
+      std::vector<std::vector<double>> values;
+      std::size_t total = 0;
+      for (const std::string& method : result.methods) {
+        const Cell* cell = result.find(method, group, metric);
+        if (cell == nullptr) continue;
+        test.methods.push_back(method);
+        values.push_back(cell->values);
+        total += cell->values.size();
+      }
+      if (test.methods.size() < kAnovaMinMethods || total <= test.methods.size()) continue;
+      test.anova = one_way_anova(values);
+      for (const TukeyPair& pair : tukey_hsd(values))
+        test.pairs.push_back({test.methods[pair.group_a], test.methods[pair.group_b], pair});
+      result.anovas.push_back(std::move(test));
+    }
+  }
+}
+
 }  // namespace
 
 Comparison compare(std::span<const EvalDocument> documents, const ComparisonOptions& options) {
@@ -282,7 +329,15 @@ Comparison compare(std::span<const EvalDocument> documents, const ComparisonOpti
     if (collected.present_metrics.count(c.key) != 0) result.metrics.push_back(c.key);
   if (collected.present_metrics.count("stability") != 0) result.groups.push_back(kAcrossGroup);
   summarize_cells(collected, result);
+  for (const std::string& method : result.methods) {
+    for (const std::string& group : result.groups) {
+      const auto parts = collected.episode_parts.find({method, group});
+      if (parts == collected.episode_parts.end()) continue;
+      result.episode_returns.push_back({method, group, parts->second.size(), pooled_summary(parts->second)});
+    }
+  }
   test_against_baseline(result);
+  anova_across_methods(result);
   return result;
 }
 
@@ -307,6 +362,35 @@ json comparison_to_json(const Comparison& comparison, const json& paper) {
         {"p", number(w.p)},
         {"cohens_d", number(test.cohens_d)}};
   }
+  json anova = json::object();
+  for (const MetricAnova& test : comparison.anovas) {
+    json pairs = json::array();
+    for (const MethodPair& pair : test.pairs) {
+      const TukeyPair& t = pair.tukey;
+      pairs.push_back({{"a", pair.method_a},
+                       {"b", pair.method_b},
+                       {"difference", number(t.mean_difference)},
+                       {"ci95", {number(t.ci95[0]), number(t.ci95[1])}},
+                       {"q", number(t.q)},
+                       {"p_adjusted", number(t.p_adjusted)},
+                       {"reject", t.reject}});
+    }
+    anova[test.group][test.metric] = {{"methods", test.methods},
+                                      {"f", number(test.anova.f)},
+                                      {"df_between", number(test.anova.df_between)},
+                                      {"df_within", number(test.anova.df_within)},
+                                      {"p", number(test.anova.p)},
+                                      {"tukey", pairs}};
+  }
+  json episodes = json::object();
+  for (const EpisodeReturns& pool : comparison.episode_returns) {
+    const Summary& s = pool.summary;
+    episodes[pool.method][pool.group]["return"] = {{"n", s.n},
+                                                   {"mean", number(s.mean)},
+                                                   {"sd", number(s.sd)},
+                                                   {"ci95", {number(s.ci95[0]), number(s.ci95[1])}},
+                                                   {"runs", pool.runs}};
+  }
   json runs = json::object();
   for (std::size_t m = 0; m < comparison.methods.size(); ++m) runs[comparison.methods[m]] = comparison.runs[m];
   json document = {{"methods", methods},
@@ -315,7 +399,12 @@ json comparison_to_json(const Comparison& comparison, const json& paper) {
                    {"reference_condition", comparison.reference_condition},
                    {"conditions", comparison.groups},
                    {"runs", runs},
-                   {"test", "Welch's unequal-variance t-test, two-sided; Cohen's d with the pooled sd"}};
+                   {"test", "Welch's unequal-variance t-test, two-sided; Cohen's d with the pooled sd"},
+                   {"anova", anova},
+                   {"episodes", episodes},
+                   {"anova_test",
+                    "one-way ANOVA across the methods (with >= " + std::to_string(kAnovaMinMethods) +
+                        " methods); Tukey HSD (Tukey-Kramer) pairs a - b with 95% simultaneous CIs"}};
   if (!paper.is_null()) document["paper"] = paper;
   return document;
 }
@@ -426,6 +515,35 @@ std::string test_table(const Comparison& comparison, const std::string& method) 
   return out;
 }
 
+/// The one-way ANOVA across the methods per condition and metric, then the Tukey HSD pairs.
+std::string anova_tables(const Comparison& comparison) {
+  if (comparison.anovas.empty()) return "";
+  std::string out = "\nAcross the methods: one-way ANOVA of each metric per condition (F, df, p), then Tukey HSD "
+                    "(Tukey-Kramer) of every pair: difference a − b with its 95% simultaneous CI and adjusted p.\n\n";
+  out += "| condition | metric | methods | F | df | p |\n|---|---|---|---|---|---|\n";
+  for (const MetricAnova& test : comparison.anovas) {
+    std::string methods;
+    for (const std::string& m : test.methods) methods += (methods.empty() ? "" : ", ") + m;
+    out += "| " + test.group + " | " + metric_column(test.metric).label + " | " + methods + " | " +
+           format_plain(test.anova.f, 2) + " | " + format_plain(test.anova.df_between, 0) + ", " +
+           format_plain(test.anova.df_within, 0) + " | " + format_p(test.anova.p) + " |\n";
+  }
+  out += "\n| condition | metric | a − b | difference [95% simultaneous CI] | p (adjusted) |\n|---|---|---|---|---|\n";
+  for (const MetricAnova& test : comparison.anovas) {
+    const MetricColumn& c = metric_column(test.metric);
+    for (const MethodPair& pair : test.pairs) {
+      const TukeyPair& t = pair.tukey;
+      std::string difference = format_value(t.mean_difference, c) + " [" + format_value(t.ci95[0], c) + ", " +
+                               format_value(t.ci95[1], c) + "]";
+      if (c.percent) difference += " pp";
+      out += "| " + test.group + " | " + c.label + " | " + pair.method_a + " − " + pair.method_b + " | " + difference +
+             " | " + format_p(t.p_adjusted) + (t.reject ? " *" : "") + " |\n";
+    }
+  }
+  out += "\n(* adjusted p < 0.05)\n";
+  return out;
+}
+
 /// What the paper's rows are: the label, source and notes.
 std::string paper_footer(const MarkdownLayout& layout, const json& paper) {
   std::string out = "\nRows marked (" + layout.paper_label + ") are the paper's numbers, printed beside ours, not ours";
@@ -454,6 +572,7 @@ std::string comparison_markdown(const Comparison& comparison, const json& paper)
   for (const std::string& method : comparison.methods) {
     if (method != comparison.baseline) out += test_table(comparison, method);
   }
+  out += anova_tables(comparison);
   if (!paper.is_null()) out += paper_footer(layout, paper);
   return out;
 }

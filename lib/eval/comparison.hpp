@@ -84,6 +84,38 @@ struct MetricTest {
   double cohens_d = kUndefinedStatistic;
 };
 
+/// One Tukey HSD pair of methods (method_a − method_b) of one metric.
+struct MethodPair {
+  std::string method_a;
+  std::string method_b;
+  TukeyPair tukey;  ///< difference, simultaneous 95% CI, adjusted p
+};
+
+/// The one-way ANOVA of one metric in one group across the methods that have values there, with
+/// Tukey HSD over every pair of them. Computed when at least kAnovaMinMethods methods have values
+/// (with two, Welch's test against the baseline is the comparison) and there are more values than
+/// methods.
+struct MetricAnova {
+  std::string group;
+  std::string metric;
+  std::vector<std::string> methods;  ///< the methods in the test, in the comparison's order
+  AnovaResult anova;
+  std::vector<MethodPair> pairs;     ///< (0,1), (0,2), ..., in the order of `methods`
+};
+
+/// The return over every evaluation episode of a method's runs in one condition (the documents'
+/// "return" mean and sd with their "episodes", pooled: pooled_summary()), so a figure can show a
+/// 95% CI over the episodes rather than over the seeds.
+struct EpisodeReturns {
+  std::string method;
+  std::string group;
+  std::size_t runs = 0;  ///< documents pooled (those that give "episodes")
+  Summary summary;       ///< n = episodes
+};
+
+/// The fewest methods for which the tables carry an ANOVA with Tukey HSD.
+inline constexpr std::size_t kAnovaMinMethods = 3;
+
 struct Comparison {
   std::vector<std::string> methods;     ///< in the order given
   std::vector<std::string> groups;      ///< conditions in first-seen order, then "across"
@@ -93,10 +125,16 @@ struct Comparison {
   std::vector<std::vector<std::string>> runs;  ///< per method, its run identities (sorted)
   std::vector<Cell> cells;              ///< every (method, group, metric) with values
   std::vector<MetricTest> tests;        ///< every non-baseline method × cell of the baseline
+  std::vector<MetricAnova> anovas;      ///< every (group, metric) with >= kAnovaMinMethods methods
+  std::vector<EpisodeReturns> episode_returns;  ///< per method and condition, in that order
 
   /// The cell, or nullptr when it has no values.
   const Cell* find(const std::string& method, const std::string& group, const std::string& metric) const;
 };
+
+/// The group a document belongs to: its "condition", followed by "@key=value" for each of its
+/// "env_options" (cpo-eval --env-option; sorted by key), e.g. "train@rain_intensity=0.5".
+std::string condition_label(const json& document);
 
 /// Builds the comparison. A run is identified by the document's "run" (cpo-eval --run) or,
 /// without one, by its file. InputError (naming the file and pointer) for a document without
@@ -106,13 +144,17 @@ Comparison compare(std::span<const EvalDocument> documents, const ComparisonOpti
 
 /// {"methods": {m: {group: {metric: {"n", "mean", "sd", "ci95": [lo, hi], "values": [...]}}}},
 ///  "tests": {"<m>_vs_<baseline>": {group: {metric: {"difference", "ci95", "t", "df", "p",
-///  "cohens_d"}}}}, "baseline", "reference_condition", "runs": {m: [...]}} plus "paper" when
+///  "cohens_d"}}}}, "anova": {group: {metric: {"methods": [...], "f", "df_between", "df_within", "p",
+///  "tukey": [{"a", "b", "difference", "ci95", "q", "p_adjusted", "reject"}]}}} (only the groups and
+///  metrics with an ANOVA), "episodes": {m: {group: {"return": {"n", "mean", "sd", "ci95", "runs"}}}}
+///  (the return over the evaluation episodes, pooled over the runs), "baseline", "reference_condition", "runs": {m: [...]}} plus "paper" when
 /// `paper` is not null (the numbers a paper reports, shown beside ours, never as ours).
 json comparison_to_json(const Comparison& comparison, const json& paper = nullptr);
 
 /// The Markdown report: a per-condition table (mean ± sd [95% CI] over n runs; a cell taken over
 /// fewer runs than its row, such as a return kept that some runs do not define, says its n), the
-/// across-conditions table, and one test table per non-baseline method; the paper's rows
+/// across-conditions table, one test table per non-baseline method, and (with >= 3 methods) the
+/// one-way ANOVA table across the methods and the Tukey HSD pairs; the paper's rows
 /// (when given) are labelled as the paper's.
 std::string comparison_markdown(const Comparison& comparison, const json& paper = nullptr);
 

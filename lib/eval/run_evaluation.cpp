@@ -88,7 +88,19 @@ explain::PostHocExplainer run_post_hoc_explainer(rl::TrainedPolicy& trained, exp
 
 RunEvaluation evaluate_run(const RunDir& run, const RunEvaluationOptions& options) {
   rl::TrainedPolicy trained = rl::load_trained_policy(run);
-  const std::unique_ptr<rl::Env> env = rl::make_experiment_env(trained.config, options.condition);
+  std::unique_ptr<rl::Env> env;
+  if (options.env_options.empty()) {
+    env = rl::make_experiment_env(trained.config, options.condition);
+  } else {
+    rl::ExperimentConfig evaluated = trained.config;
+    for (const auto& [key, value] : options.env_options.items()) evaluated.env.options[key] = value;
+    try {
+      env = rl::make_experiment_env(evaluated, options.condition);
+    } catch (const InputError& error) {
+      if (error.file() != evaluated.file) throw;
+      throw InputError("--env-option", error.location(), error.expected());
+    }
+  }
   const bool deterministic = options.deterministic.value_or(trained.config.eval.deterministic);
   const std::uint64_t seed = options.seed.value_or(trained.config.train.seed + 1);
   PolicyAgent agent(trained, deterministic, seed);
@@ -174,6 +186,7 @@ RunEvaluation evaluate_run(const RunDir& run, const RunEvaluationOptions& option
     result.document["attribution"] = explain::attribution_to_json(cfs.policy);
   }
   result.document["explainer"] = explain::to_string(options.explainer);
+  if (!options.env_options.empty()) result.document["env_options"] = options.env_options;
   result.document["run"] = run.root.string();
   result.document["global_step"] = trained.global_step;
   result.document["deterministic"] = deterministic;

@@ -18,6 +18,9 @@ namespace cpo::eval {
 
 struct RunEvaluationOptions {
   std::string condition;                        ///< "" = the run's /env/condition
+  /// Env options set over the run's /env/options for this evaluation only (e.g. {"rain_intensity":
+  /// 0.5}: a perturbation strength); recorded in the document's "env_options" when not empty.
+  json env_options = json::object();
   int episodes = 0;                             ///< 0 = the run's /eval/episodes
   std::optional<std::uint64_t> seed;            ///< unset: /train/seed + 1 (episodes unseen in training)
   std::optional<bool> deterministic;            ///< unset: the run's /eval/deterministic

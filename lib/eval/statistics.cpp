@@ -294,6 +294,33 @@ Summary summarize(std::span<const double> values) {
   return summary;
 }
 
+Summary pooled_summary(std::span<const Summary> parts) {
+  Summary summary;
+  double total = 0.0, weighted_sum = 0.0;
+  for (const Summary& part : parts) {
+    if (part.n == 0) continue;
+    require(std::isfinite(part.mean), "pooled_summary: a part's mean must be finite");
+    require(part.n == 1 || (std::isfinite(part.sd) && part.sd >= 0.0), "pooled_summary: a part's sd must be finite and >= 0");
+    total += static_cast<double>(part.n);
+    weighted_sum += static_cast<double>(part.n) * part.mean;
+    summary.n += part.n;
+  }
+  if (summary.n == 0) return summary;
+  summary.mean = weighted_sum / total;
+  double sum_of_squares = 0.0;
+  for (const Summary& part : parts) {
+    if (part.n == 0) continue;
+    const double n = static_cast<double>(part.n);
+    if (part.n >= 2) sum_of_squares += (n - 1.0) * part.sd * part.sd;
+    sum_of_squares += n * (part.mean - summary.mean) * (part.mean - summary.mean);
+  }
+  summary.sd = summary.n == 1 ? 0.0 : std::sqrt(sum_of_squares / (total - 1.0));
+  summary.sem = summary.sd / std::sqrt(total);
+  const double half_width = summary.n == 1 ? 0.0 : student_t_quantile(0.975, total - 1.0) * summary.sem;
+  summary.ci95 = {summary.mean - half_width, summary.mean + half_width};
+  return summary;
+}
+
 double regularized_incomplete_beta(double a, double b, double x) {
   require(a > 0.0 && b > 0.0, "incomplete beta: a and b must be > 0");
   if (std::isnan(x)) return kUndefinedStatistic;

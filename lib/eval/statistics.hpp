@@ -36,6 +36,14 @@ struct Summary {
 /// CI = [mean, mean]; n = 0 gives NaNs.
 Summary summarize(std::span<const double> values);
 
+/// The summary of the union of several sets of values, from each set's n, mean and sd alone
+/// (e.g. the returns of every evaluation episode of several runs, from each run's summary):
+/// n = Σ nᵢ, the weighted mean, the sample sd of the union (within + between sums of squares),
+/// and the t interval with n - 1 degrees of freedom — what summarize() of the union gives.
+/// Parts with n = 0 are skipped; a part with n >= 2 needs a finite sd >= 0 (n = 1: its sd is
+/// ignored); std::invalid_argument otherwise.
+Summary pooled_summary(std::span<const Summary> parts);
+
 /// Regularized incomplete beta function I_x(a, b) for a, b > 0 and x in [0, 1]
 /// (continued fraction evaluated by the modified Lentz method).
 double regularized_incomplete_beta(double a, double b, double x);

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
 
 #include "core/error.hpp"
 
@@ -181,6 +182,120 @@ TEST(Comparison, CsvIsRectangular) {
     ++rows;
   }
   EXPECT_GT(rows, 20);
+}
+
+/// The golden file's plant_growth data set (tests/data/eval/stats_golden.json, SciPy and
+/// statsmodels): three groups of 10, as the return of three methods' runs under "train", with a
+/// second condition so the across group exists too.
+json plant_growth() {
+  std::ifstream in(std::string(CPO_TEST_DATA_DIR) + "/eval/stats_golden.json");
+  const json golden = json::parse(in);
+  for (const json& dataset : golden.at("datasets"))
+    if (dataset.at("name") == "plant_growth") return dataset;
+  ADD_FAILURE() << "no plant_growth data set";
+  return json::object();
+}
+
+std::vector<EvalDocument> three_methods(const json& dataset) {
+  const char* names[] = {"ppo", "dac", "cpo"};
+  std::vector<EvalDocument> docs;
+  for (std::size_t m = 0; m < 3; ++m) {
+    const std::vector<double> returns = dataset.at("groups").at(m).get<std::vector<double>>();
+    for (std::size_t r = 0; r < returns.size(); ++r) {
+      const std::string run = std::string(names[m]) + "-" + std::to_string(r);
+      docs.push_back(doc(names[m], run, "train", returns[r], 0.1));
+      docs.push_back(doc(names[m], run, "monsoon", returns[r] - 1.0 - 0.1 * static_cast<double>(m), 0.2));
+    }
+  }
+  return docs;
+}
+
+TEST(Comparison, AnovaAndTukeyAcrossThreeMethodsMatchTheGoldenValues) {
+  const json dataset = plant_growth();
+  const Comparison c = compare(three_methods(dataset), {});
+  const auto found = std::find_if(c.anovas.begin(), c.anovas.end(),
+                                  [](const MetricAnova& a) { return a.group == "train" && a.metric == "return"; });
+  ASSERT_NE(found, c.anovas.end());
+  EXPECT_EQ(found->methods, (std::vector<std::string>{"ppo", "dac", "cpo"}));
+  EXPECT_NEAR(found->anova.f, dataset.at("anova").at("f").get<double>(), 1e-10);
+  EXPECT_NEAR(found->anova.p, dataset.at("anova").at("p").get<double>(), 1e-10);
+  EXPECT_DOUBLE_EQ(found->anova.df_between, 2.0);
+  EXPECT_DOUBLE_EQ(found->anova.df_within, 27.0);
+  ASSERT_EQ(found->pairs.size(), 3u);
+  const char* pair_names[][2] = {{"ppo", "dac"}, {"ppo", "cpo"}, {"dac", "cpo"}};
+  for (std::size_t i = 0; i < 3; ++i) {
+    const json& e = dataset.at("tukey").at(i);
+    EXPECT_EQ(found->pairs[i].method_a, pair_names[i][0]);
+    EXPECT_EQ(found->pairs[i].method_b, pair_names[i][1]);
+    EXPECT_NEAR(found->pairs[i].tukey.mean_difference, e.at("mean_difference").get<double>(), 1e-12);
+    EXPECT_NEAR(found->pairs[i].tukey.p_adjusted, e.at("p").get<double>(), 1e-8);
+    EXPECT_NEAR(found->pairs[i].tukey.ci95[0], e.at("ci95")[0].get<double>(), 1e-8);
+    EXPECT_NEAR(found->pairs[i].tukey.ci95[1], e.at("ci95")[1].get<double>(), 1e-8);
+  }
+  EXPECT_FALSE(found->pairs[0].tukey.reject);
+  EXPECT_TRUE(found->pairs[2].tukey.reject);  // dac - cpo: p = 0.012
+
+  // Every (group, metric) with values for the three methods has one, the derived ones included.
+  EXPECT_EQ(c.anovas.size(), c.groups.size() * c.metrics.size() - 1);  // return kept is not defined on train
+  // A metric equal in every run (collision 0.1 on train): F = 0, p = 1, every Tukey p = 1.
+  const auto constant = std::find_if(c.anovas.begin(), c.anovas.end(), [](const MetricAnova& a) {
+    return a.group == "train" && a.metric == "collision_rate";
+  });
+  ASSERT_NE(constant, c.anovas.end());
+  EXPECT_DOUBLE_EQ(constant->anova.f, 0.0);
+  EXPECT_DOUBLE_EQ(constant->anova.p, 1.0);
+  for (const MethodPair& pair : constant->pairs) EXPECT_NEAR(pair.tukey.p_adjusted, 1.0, 1e-9);
+
+  const json j = comparison_to_json(c);
+  const json& train = j.at("anova").at("train").at("return");
+  EXPECT_NEAR(train.at("f").get<double>(), dataset.at("anova").at("f").get<double>(), 1e-10);
+  EXPECT_EQ(train.at("df_within").get<double>(), 27.0);
+  ASSERT_EQ(train.at("tukey").size(), 3u);
+  EXPECT_EQ(train.at("tukey")[2].at("a"), "dac");
+  EXPECT_EQ(train.at("tukey")[2].at("b"), "cpo");
+  EXPECT_NEAR(train.at("tukey")[2].at("p_adjusted").get<double>(), 0.012006423979493142, 1e-8);
+  EXPECT_TRUE(j.at("anova").contains("across"));
+
+  const std::string md = comparison_markdown(c);
+  EXPECT_NE(md.find("| train | return | ppo, dac, cpo | 4.85 | 2, 27 | 0.0159 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| train | return | dac − cpo | -0.86 [-1.56, -0.17] | 0.0120 * |"), std::string::npos) << md;
+}
+
+TEST(Comparison, EnvOptionsNameTheGroupAndEpisodesArePooled) {
+  std::vector<EvalDocument> docs;
+  for (const double rain : {0.0, 0.5}) {
+    for (int s = 0; s < 2; ++s) {
+      EvalDocument d = doc("ppo", "ppo-" + std::to_string(s), "train", 5.0 + s - 4.0 * rain, 0.1);
+      d.document["episodes"] = 10 + 10 * s;  // 10 and 20 episodes
+      d.document["return"]["sd"] = 1.0 + s;
+      if (rain > 0) d.document["env_options"] = {{"rain_intensity", rain}};
+      docs.push_back(d);
+    }
+  }
+  const Comparison c = compare(docs, {});
+  EXPECT_EQ(c.groups, (std::vector<std::string>{"train", "train@rain_intensity=0.5", "across"}));
+  ASSERT_EQ(c.episode_returns.size(), 2u);
+  const EpisodeReturns& wet = c.episode_returns[1];
+  EXPECT_EQ(wet.group, "train@rain_intensity=0.5");
+  EXPECT_EQ(wet.runs, 2u);
+  EXPECT_EQ(wet.summary.n, 30u);
+  // Runs of means 3 (10 episodes, sd 1) and 4 (20 episodes, sd 2): mean 11/3, sd from the
+  // within (9·1 + 19·4) and between (10·(2/3)² + 20·(1/3)²) sums of squares over 29.
+  EXPECT_NEAR(wet.summary.mean, 11.0 / 3.0, 1e-12);
+  EXPECT_NEAR(wet.summary.sd, std::sqrt((9.0 + 76.0 + 40.0 / 9.0 + 20.0 / 9.0) / 29.0), 1e-12);
+  const json j = comparison_to_json(c);
+  EXPECT_EQ(j.at("episodes").at("ppo").at("train@rain_intensity=0.5").at("return").at("n"), 30);
+  EXPECT_EQ(condition_label(json{{"condition", "sensor_dropout"}, {"env_options", {{"sector_dropout", 0.25}}}}),
+            "sensor_dropout@sector_dropout=0.25");
+  docs[0].document["env_options"] = "rain";
+  EXPECT_THROW(compare(docs, {}), InputError);
+}
+
+TEST(Comparison, TwoMethodsHaveNoAnova) {
+  const Comparison c = compare(two_methods(), {});
+  EXPECT_TRUE(c.anovas.empty());
+  EXPECT_TRUE(comparison_to_json(c).at("anova").empty());
+  EXPECT_EQ(comparison_markdown(c).find("ANOVA"), std::string::npos);
 }
 
 }  // namespace

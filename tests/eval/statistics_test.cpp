@@ -41,6 +41,28 @@ void expect_relative(double actual, double expected, double tolerance) {
 
 // ---- incomplete beta ---------------------------------------------------------------------
 
+TEST(PooledSummary, EqualsTheSummaryOfTheUnion) {
+  // Three uneven parts (one of a single value, one empty) of 12 values.
+  const std::vector<double> all = {4.17, 5.58, 5.18, 6.11, 4.5, 4.61, 5.17, 4.53, 5.33, 5.14, 3.9, 7.2};
+  const std::vector<double> a(all.begin(), all.begin() + 5), b(all.begin() + 5, all.begin() + 6),
+      c(all.begin() + 6, all.end());
+  const std::vector<Summary> parts = {summarize(a), summarize(b), Summary{}, summarize(c)};
+  const Summary pooled = pooled_summary(parts), direct = summarize(all);
+  EXPECT_EQ(pooled.n, 12u);
+  EXPECT_NEAR(pooled.mean, direct.mean, 1e-13);
+  EXPECT_NEAR(pooled.sd, direct.sd, 1e-13);
+  EXPECT_NEAR(pooled.sem, direct.sem, 1e-13);
+  EXPECT_NEAR(pooled.ci95[0], direct.ci95[0], 1e-12);
+  EXPECT_NEAR(pooled.ci95[1], direct.ci95[1], 1e-12);
+  // The interval is the union's (t with 11 df), not a part's.
+  EXPECT_LT(pooled.ci95[1] - pooled.ci95[0], summarize(c).ci95[1] - summarize(c).ci95[0]);
+  EXPECT_EQ(pooled_summary(std::vector<Summary>{}).n, 0u);
+  EXPECT_TRUE(std::isnan(pooled_summary(std::vector<Summary>{}).mean));
+  Summary bad = summarize(a);
+  bad.sd = std::nan("");
+  EXPECT_THROW(pooled_summary(std::vector<Summary>{bad}), std::invalid_argument);
+}
+
 TEST(IncompleteBeta, MatchesClosedForms) {
   for (double x : {1e-8, 0.01, 0.2, 0.5, 0.73, 0.999}) {
     expect_relative(regularized_incomplete_beta(3.5, 1.0, x), std::pow(x, 3.5), 1e-13);
