@@ -78,6 +78,24 @@ TEST(DrivingEnv, ConditionIsTheSelectedOneAndTakesEffectAtTheNextReset) {
   EXPECT_EQ(env.condition(), "monsoon");
 }
 
+TEST(DrivingEnv, RainIntensityOptionFixesEveryEpisodesRain) {
+  // The strength axis of reproduce.sh figure3: the option replaces the condition's draw, in the
+  // episodes and in the ground-truth SCM; without it the condition draws (train: U(0, 0.3)).
+  std::unique_ptr<rl::Env> env = rl::make_env("driving", {{"rain_intensity", 0.85}});
+  auto* driving = dynamic_cast<DrivingEnv*>(env.get());
+  ASSERT_NE(driving, nullptr);
+  for (std::uint64_t seed : {1u, 2u, 3u}) {
+    env->reset(seed);
+    EXPECT_DOUBLE_EQ(driving->sim().context().rain, 0.85) << seed;
+  }
+  EXPECT_NE(env->ground_truth_scm()->dump().find("0.85"), std::string::npos);
+  DrivingEnv plain;
+  plain.reset(1);
+  EXPECT_LE(plain.sim().context().rain, 0.3);
+  EXPECT_THROW(rl::make_env("driving", {{"rain_intensity", 1.5}}), InputError);
+  EXPECT_THROW(rl::make_env("driving", {{"rain_intensity", "heavy"}}), InputError);
+}
+
 TEST(DrivingEnv, ACollisionIsChargedThePenaltyOnItsStep) {
   // Full throttle straight ahead on a seed whose run hits something: the step that collides
   // pays the configured charge on top of the step reward, every other step is unchanged.

@@ -24,6 +24,25 @@ std::uint64_t trajectory_hash(std::uint64_t seed, const std::string& condition =
   return hash;
 }
 
+TEST(NavigationEnv, SectorDropoutOptionSetsTheFaultsStrength) {
+  // The strength axis of reproduce.sh figure3: P(a scan sector is missing) under the LiDAR fault
+  // of sensor_dropout (its own value: 0.25); a condition without the fault stays at 0.
+  for (const double p : {0.0, 0.6}) {
+    std::unique_ptr<rl::Env> env = rl::make_env("navigation", {{"condition", "sensor_dropout"}, {"sector_dropout", p}});
+    auto* navigation = dynamic_cast<NavigationEnv*>(env.get());
+    ASSERT_NE(navigation, nullptr);
+    env->reset(4);
+    EXPECT_DOUBLE_EQ(navigation->sim().context().sector_dropout, p);
+  }
+  std::unique_ptr<rl::Env> own = rl::make_env("navigation", {{"condition", "sensor_dropout"}});
+  own->reset(4);
+  EXPECT_DOUBLE_EQ(dynamic_cast<NavigationEnv*>(own.get())->sim().context().sector_dropout, 0.25);
+  std::unique_ptr<rl::Env> train = rl::make_env("navigation", {{"sector_dropout", 0.6}});
+  train->reset(4);
+  EXPECT_DOUBLE_EQ(dynamic_cast<NavigationEnv*>(train.get())->sim().context().sector_dropout, 0.0);
+  EXPECT_THROW(rl::make_env("navigation", {{"sector_dropout", -0.1}}), InputError);
+}
+
 TEST(NavigationEnv, SpecNamesEveryFeatureAndItsScmVariable) {
   NavigationEnv env;
   const rl::EnvSpec& spec = env.spec();
