@@ -23,6 +23,40 @@ gnuplot_png() {
   rm -f "$2.log"
 }
 
+# figure3_plot CSV PNG TIER:OPTION:CONDITION...: one panel per tier, each method's mean return
+# over a translucent band (its 95% CI), from figure3.csv.
+figure3_plot() {
+  local csv="$1" png="$2" panel m colour tier option condition plot first
+  shift 2
+  local width=$((560 * $#))
+  [[ $width -lt 900 ]] && width=900
+  plot="set terminal pngcairo size $width,460 noenhanced
+set output '$png'
+set datafile separator ','
+set key below
+set grid
+set multiplot layout 1,$# title 'Figure 3 ($label run): return vs perturbation strength (95% CI over the evaluation episodes)'"
+  for panel in "$@"; do
+    IFS=: read -r tier option condition <<<"$panel"
+    plot+="
+set title '$tier ($condition)'
+set xlabel '$option'
+set ylabel 'return'
+plot"
+    first=1
+    for m in ppo cpo; do
+      colour=$([[ $m == ppo ]] && echo '#d62728' || echo '#1f77b4')
+      [[ $first -eq 1 ]] || plot+=","
+      first=0
+      plot+=" '$csv' using (strcol(1) eq '$tier' && strcol(5) eq '$m' ? \$4 : NaN):10:11 with filledcurves fc rgb '$colour' fs transparent solid 0.2 notitle, \
+ '' using (strcol(1) eq '$tier' && strcol(5) eq '$m' ? \$4 : NaN):8 with linespoints lc rgb '$colour' pt 7 title '$m'"
+    done
+  done
+  plot+="
+unset multiplot"
+  gnuplot_png "$plot" "$png"
+}
+
 figure3() {
   local tier axis condition option strengths conditions x dir panels=() plot
   mkdir -p "$out/figure3"
@@ -63,36 +97,10 @@ figure3() {
     jq -r '.points[] | "| \(.tier) | \(.condition) | \(.option) | \(.strength) | \(.method) | \(.episodes) | \(if .return_mean == null then "n/a" else "\(.return_mean * 100 | round / 100) [\(.return_ci95_lo * 100 | round / 100), \(.return_ci95_hi * 100 | round / 100)]" end) |"' \
       "$out/figure3.json"
     for tier in driving navigation manipulation; do
-      [[ " $tiers " == *" $tier "* ]] || echo "| $tier | | | | | | not available (tier not in this run) |"
+      [[ " $tiers " == *" $tier "* ]] || echo "| $tier | | | | | | not in this run (--tiers) |"
     done
   } >"$out/figure3.md"
-  # One panel per tier: each method's mean return over a translucent 95% CI band.
-  plot="set terminal pngcairo size $((480 * ${#panels[@]})),420 noenhanced
-set output '$out/figure3.png'
-set datafile separator ','
-set key top right
-set grid
-set multiplot layout 1,${#panels[@]} title 'Figure 3 ($label run): return vs perturbation strength (95% CI over evaluation episodes)'"
-  local panel m colour
-  for panel in "${panels[@]}"; do
-    IFS=: read -r tier option condition <<<"$panel"
-    plot+="
-set title '$tier ($condition)'
-set xlabel '$option'
-set ylabel 'return'
-plot"
-    local first=1
-    for m in ppo cpo; do
-      colour=$([[ $m == ppo ]] && echo '#d62728' || echo '#1f77b4')
-      [[ $first -eq 1 ]] || plot+=","
-      first=0
-      plot+=" '$out/figure3.csv' using (strcol(1) eq '$tier' && strcol(5) eq '$m' ? \$4 : NaN):10:11 with filledcurves fc rgb '$colour' fs transparent solid 0.2 notitle, \
- '' using (strcol(1) eq '$tier' && strcol(5) eq '$m' ? \$4 : NaN):8 with linespoints lc rgb '$colour' pt 7 title '$m'"
-    done
-  done
-  plot+="
-unset multiplot"
-  gnuplot_png "$plot" "$out/figure3.png" || return 1
+  figure3_plot "$out/figure3.csv" "$out/figure3.png" "${panels[@]}" || return 1
   cat "$out/figure3.md" >&2
 }
 

@@ -1,6 +1,6 @@
 # docs/results.md from the last full run of each scripts/reproduce.sh target (sourced by it).
 # A full run records a target in DIR/results/: its tables and figure files and TARGET.run.json
-# (wall time, machine, commit, command); write_results_md regenerates DIR/results.md from those
+# (wall time, machine, commit, command; a "note" added by hand is printed too); write_results_md regenerates DIR/results.md from those
 # records, a target without one marked "not run in full yet" (never a quick number).
 
 results_targets=(table3 table4 table5 figure2 figure3 figure4)
@@ -57,6 +57,11 @@ write_results_md() {
         continue
       fi
       jq -r '"Full run: `\(.command)`\(if (.tiers | length) > 0 then " (tiers: \(.tiers | join(", ")))" else "" end); wall time \(.wall_seconds) s\(if .cached_runs_training_seconds != null then " (the \(.cached_runs) trained runs it read from the run cache had taken \(.cached_runs_training_seconds) s of training, summed over the runs, whenever they were trained)" else "" end); finished \(.finished) on \(.machine.nproc) cores (\(.machine.cpu), \(.machine.system)); commit \(.commit)."' "$record"
+      case "$name" in
+        table3 | table4 | figure3)
+          jq -r '["driving", "navigation", "manipulation"] - .tiers | if length > 0 then "\n**Tiers not run in full yet: \(join(", ")).**" else empty end' "$record" ;;
+      esac
+      jq -r 'if .note then "\nNote: \(.note)" else empty end' "$record"
       local file
       for file in $(jq -r '.files[]' "$record"); do
         case "$file" in

@@ -146,7 +146,7 @@ TEST(Reproduce, Figures4And3QuickOnDrivingThroughALauncher) {
   const json wet = json::parse(cpo::read_file(out / "driving" / "cpo-seed2" / "eval-train@rain_intensity=1.json"));
   EXPECT_EQ(wet.at("env_options").at("rain_intensity"), 1);
   const std::string md3 = cpo::read_file(out / "figure3.md");
-  EXPECT_NE(md3.find("| navigation | | | | | | not available (tier not in this run) |"), std::string::npos) << md3;
+  EXPECT_NE(md3.find("| navigation | | | | | | not in this run (--tiers) |"), std::string::npos) << md3;
 
   // Every cpo-train and cpo-eval went through the launcher: 6 trainings (3 lambdas x 2 seeds),
   // 6 evaluations on train (figure 4's; figure 3 reuses them), 8 at the strengths (2 methods x

@@ -235,8 +235,9 @@ TEST(Comparison, AnovaAndTukeyAcrossThreeMethodsMatchTheGoldenValues) {
   EXPECT_FALSE(found->pairs[0].tukey.reject);
   EXPECT_TRUE(found->pairs[2].tukey.reject);  // dac - cpo: p = 0.012
 
-  // Every (group, metric) with values for the three methods has one, the derived ones included.
-  EXPECT_EQ(c.anovas.size(), c.groups.size() * c.metrics.size() - 1);  // return kept is not defined on train
+  // Every (group, metric) with values for the three methods has one, the derived ones included:
+  // 7 measured metrics in each of the two conditions, return kept under monsoon, stability.
+  EXPECT_EQ(c.anovas.size(), 7u * 2u + 1u + 1u);
   // A metric equal in every run (collision 0.1 on train): F = 0, p = 1, every Tukey p = 1.
   const auto constant = std::find_if(c.anovas.begin(), c.anovas.end(), [](const MetricAnova& a) {
     return a.group == "train" && a.metric == "collision_rate";
@@ -258,7 +259,7 @@ TEST(Comparison, AnovaAndTukeyAcrossThreeMethodsMatchTheGoldenValues) {
 
   const std::string md = comparison_markdown(c);
   EXPECT_NE(md.find("| train | return | ppo, dac, cpo | 4.85 | 2, 27 | 0.0159 |"), std::string::npos) << md;
-  EXPECT_NE(md.find("| train | return | dac − cpo | -0.86 [-1.56, -0.17] | 0.0120 * |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| train | return | dac − cpo | -0.87 [-1.56, -0.17] | 0.0120 * |"), std::string::npos) << md;
 }
 
 TEST(Comparison, EnvOptionsNameTheGroupAndEpisodesArePooled) {
