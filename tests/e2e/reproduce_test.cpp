@@ -125,7 +125,9 @@ TEST(Reproduce, Figures4And3QuickOnDrivingThroughALauncher) {
   EXPECT_EQ(csv[0].rfind("lambda,method,lambda_star,pareto,n,cfs_mean", 0), 0u) << csv[0];
   EXPECT_TRUE(fs::exists(out / "driving" / "cpo_lambda2-seed2.train.json"));
   EXPECT_TRUE(fs::exists(out / "figure4" / "configs" / "driving_cpo_lambda2.json"));
-  if (!cpo::e2e::run_command("command -v gnuplot").out.empty()) EXPECT_TRUE(fs::exists(out / "figure4.png"));
+  if (!cpo::e2e::run_command("command -v gnuplot").out.empty()) {
+    EXPECT_TRUE(fs::exists(out / "figure4.png"));
+  }
 
   // Figure 3 from the same cache: the ppo and cpo runs are figure 4's, evaluated at each strength.
   const auto trained_at = fs::last_write_time(out / "driving" / "cpo-seed1.train.json");
