@@ -116,9 +116,10 @@ figure4() {
     star_source="$FIGURE4_TUNING /lambda (the tuner's λ*)"
   fi
   local grid=() seen=" "
-  for l in 0 ${FIGURE4_LAMBDAS:-0.5 1 $star 2} $star; do
-    l="$(jq -en --arg l "$l" '$l | tonumber | select(. >= 0)' 2>/dev/null)" \
-      || { echo "reproduce: FIGURE4_LAMBDAS: '$l' is not a number >= 0" >&2; exit 2; }
+  local given
+  for given in 0 ${FIGURE4_LAMBDAS:-0.5 1 $star 2} $star; do
+    l="$(jq -en --arg l "$given" '$l | tonumber | select(. >= 0)' 2>/dev/null)" \
+      || { echo "reproduce: FIGURE4_LAMBDAS: '$given' is not a number >= 0" >&2; exit 2; }
     [[ "$seen" == *" $l "* ]] && continue
     seen+="$l "
     grid+=("$l")

@@ -93,7 +93,7 @@ TEST(Reproduce, Figures4And3QuickOnDrivingThroughALauncher) {
   }
   fs::permissions(launcher, fs::perms::owner_all);
   const std::string env = "CPO_LAUNCHER='" + launcher.string() + "' CPO_RESULTS_DIR='" + results.string() +
-                          "' SHIFT_EPISODES=3 FIGURE4_LAMBDAS=2 FIGURE3_STRENGTHS='0 1' ";
+                          "' FIGURE4_LAMBDAS=2 FIGURE3_STRENGTHS='0 1' ";
   // Driving at 8,192 steps: one rollout of 8 x 1024 steps per run.
   const cpo::e2e::BinaryRun figure4 =
       cpo::e2e::run_command(env + reproduce("figure4 --quick --out " + out.string()));
@@ -139,7 +139,7 @@ TEST(Reproduce, Figures4And3QuickOnDrivingThroughALauncher) {
   ASSERT_EQ(f3.at("points").size(), 4u);  // 2 methods x 2 strengths
   for (const json& p : f3.at("points")) {
     EXPECT_EQ(p.at("option"), "rain_intensity");
-    EXPECT_EQ(p.at("episodes"), 6) << p.dump();  // 2 seeds x 3 episodes, pooled
+    EXPECT_EQ(p.at("episodes"), 4) << p.dump();  // 2 seeds x 2 episodes (SHIFT_EPISODES), pooled
     EXPECT_EQ(p.at("runs"), 2);
     EXPECT_LE(p.at("return_ci95_lo").get<double>(), p.at("return_mean").get<double>());
     EXPECT_GE(p.at("return_ci95_hi").get<double>(), p.at("return_mean").get<double>());
