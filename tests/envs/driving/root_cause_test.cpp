@@ -10,33 +10,22 @@
 #include "envs/driving/driving_env.hpp"
 #include "explain/attribution.hpp"
 #include "explain/root_cause.hpp"
+#include "../failed_episode.hpp"
 
 namespace cpo::envs::driving {
 namespace {
 
-struct FailedEpisode {
-  std::vector<explain::RecordedDecision> decisions;
-  int failure = -1;
-};
+using testing::FailedEpisode;
 
 /// Drives an episode with the reference controller's steering and the throttle `accel(values)`,
-/// recording every decision; returns the decisions and the last step's failure index.
+/// recording every decision.
 template <typename Throttle>
 FailedEpisode drive(DrivingEnv& env, std::uint64_t seed, Throttle accel) {
-  FailedEpisode episode;
-  env.reset(seed);
-  for (;;) {
-    Eigen::VectorXd action = *env.reference_action();
-    action(1) = accel(env.scm_values());
-    episode.decisions.push_back({env.scm_values(), action});
-    const rl::Step step = env.step(action);
-    if (step.terminated || step.truncated) {
-      episode.failure = step.failure;
-      EXPECT_EQ(step.failure < 0, step.success) << "an episode fails exactly when it does not succeed";
-      return episode;
-    }
-    EXPECT_EQ(step.failure, -1) << "only the last step carries the failure";
-  }
+  return testing::record_episode(env, seed, [&](const DrivingEnv& e) {
+    Eigen::VectorXd action = *e.reference_action();
+    action(1) = accel(e.scm_values());
+    return action;
+  });
 }
 
 FailedEpisode drive(DrivingEnv& env, std::uint64_t seed, double accel) {

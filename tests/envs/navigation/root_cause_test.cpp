@@ -9,32 +9,18 @@
 #include "envs/navigation/navigation_env.hpp"
 #include "explain/attribution.hpp"
 #include "explain/root_cause.hpp"
+#include "../failed_episode.hpp"
 
 namespace cpo::envs::navigation {
 namespace {
 
-struct FailedEpisode {
-  std::vector<explain::RecordedDecision> decisions;
-  int failure = -1;
-};
+using testing::FailedEpisode;
 
-/// Drives an episode with a constant command, recording every decision; returns the decisions
-/// and the last step's failure index.
+/// Drives an episode with a constant command, recording every decision.
 FailedEpisode drive(NavigationEnv& env, std::uint64_t seed, double velocity, double turn) {
-  FailedEpisode episode;
-  env.reset(seed);
   Eigen::VectorXd action(2);
   action << velocity, turn;
-  for (;;) {
-    episode.decisions.push_back({env.scm_values(), action});
-    const rl::Step step = env.step(action);
-    if (step.terminated || step.truncated) {
-      episode.failure = step.failure;
-      EXPECT_EQ(step.failure < 0, step.success) << "an episode fails exactly when it does not succeed";
-      return episode;
-    }
-    EXPECT_EQ(step.failure, -1) << "only the last step carries the failure";
-  }
+  return testing::record_episode(env, seed, [&](const NavigationEnv&) { return action; });
 }
 
 TEST(NavigationFailureModes, TheEnvNamesHowAnEpisodeFailed) {
