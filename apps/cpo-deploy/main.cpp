@@ -117,6 +117,7 @@ int main(int argc, char** argv) {
   std::string run_path, target_name, device, lidar, lcm_url, goal_text, trace_path, replay_path, condition;
   std::vector<std::string> lcm_channels;
   double rate = 10.0, duration = 0.0, max_linear = 0.0, max_angular = 0.0, stop_gap = -1.0;
+  double status_timeout_ms = cpo::deploy::dxl::MasterOptions{}.status_timeout_s * 1000.0;
   bool no_explain = false;
   app.add_option("--run", run_path, "run directory of a navigation policy trained by cpo-train")->type_name("DIR")->required();
   auto* target_option = app.add_option("--target", target_name, "the robot link: sim (in-process navigation physics), serial "
@@ -124,6 +125,12 @@ int main(int argc, char** argv) {
                             ->check(CLI::IsMember({"sim", "serial", "lcm"}));
   app.add_option("--device", device, "serial: the OpenCR port (e.g. /dev/ttyACM0)")->type_name("TTY");
   app.add_option("--lidar", lidar, "serial: the LDS-01 port (e.g. /dev/ttyUSB0)")->type_name("TTY");
+  app.add_option("--status-timeout", status_timeout_ms,
+                 "serial: wait this long for each status packet before re-sending (ms; a USB adapter with a 16 ms "
+                 "latency timer needs more than the default)")
+      ->type_name("MS")
+      ->check(cpo::number_above(0.0))
+      ->capture_default_str();
   app.add_option("--lcm-url", lcm_url, "lcm: the LCM provider URL (default LCM's udpm://239.255.76.67:7667?ttl=0)")
       ->type_name("URL");
   app.add_option("--lcm-channel", lcm_channels,
@@ -220,6 +227,7 @@ int main(int argc, char** argv) {
       serial_options.device = device;
       serial_options.lidar = lidar;
       serial_options.robot = maker.robot().name;
+      serial_options.master.status_timeout_s = status_timeout_ms / 1000.0;
       target = cpo::deploy::make_serial_target(serial_options);
     } else {
       if (!goal) throw cpo::InputError("<command line>", "--goal", "X,Y (required with --target lcm)");

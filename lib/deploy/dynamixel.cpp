@@ -139,29 +139,12 @@ std::vector<std::uint8_t> sync_read_packet(std::uint16_t address, std::uint16_t 
 
 // --- PacketParser ---------------------------------------------------------------------------
 
-void PacketParser::feed(std::span<const std::uint8_t> bytes) {
-  if (start_ > 0 && (start_ == buffer_.size() || start_ >= 4096)) {
-    buffer_.erase(buffer_.begin(), buffer_.begin() + static_cast<std::ptrdiff_t>(start_));
-    start_ = 0;
-  }
-  buffer_.insert(buffer_.end(), bytes.begin(), bytes.end());
-  stats_.bytes += bytes.size();
-}
-
-void PacketParser::skip(std::size_t count) {
-  if (count == 0) return;
-  if (!skipping_) {
-    ++stats_.resyncs;
-    skipping_ = true;
-  }
-  stats_.skipped += count;
-  start_ += count;
-}
+void PacketParser::feed(std::span<const std::uint8_t> bytes) { window_.feed(bytes, stats_); }
 
 std::optional<Packet> PacketParser::next() {
   const bool status = direction_ == Direction::status;
   for (;;) {
-    const std::uint8_t* p = buffer_.data() + start_;
+    const std::uint8_t* p = window_.data();
     const std::size_t avail = pending();
     // The next header FF FF FD 00 (stuffing guarantees it cannot occur inside a packet).
     std::size_t at = 0;
@@ -172,7 +155,7 @@ std::optional<Packet> PacketParser::next() {
       return std::nullopt;
     }
     skip(at);
-    p = buffer_.data() + start_;
+    p = window_.data();
     if (pending() < kHeaderBytes) return std::nullopt;
     const std::uint8_t id = p[4];
     const std::size_t length = static_cast<std::size_t>(p[5]) | (static_cast<std::size_t>(p[6]) << 8);
@@ -202,8 +185,7 @@ std::optional<Packet> PacketParser::next() {
       params_at = 2;
     }
     packet.params.assign(data.begin() + static_cast<std::ptrdiff_t>(params_at), data.end());
-    start_ += whole.size();
-    skipping_ = false;
+    window_.consume(whole.size());
     ++stats_.packets;
     return packet;
   }
@@ -219,15 +201,13 @@ std::optional<Packet> PacketParser::abandon_partial() {
 
 void PacketParser::discard_partial() {
   if (pending() > 0) {
-    if (buffer_[start_] == kHeader[0]) {
+    if (window_.data()[0] == kHeader[0]) {
       ++stats_.truncated;
       ++stats_.bad_packets;
     }
     skip(pending());
   }
-  buffer_.clear();
-  start_ = 0;
-  skipping_ = false;
+  window_.clear();
 }
 
 // --- Master ---------------------------------------------------------------------------------

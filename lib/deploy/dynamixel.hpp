@@ -21,6 +21,8 @@
 #include <string>
 #include <vector>
 
+#include "deploy/byte_window.hpp"
+
 namespace cpo::deploy {
 class SerialPort;
 }
@@ -99,12 +101,10 @@ struct Packet {
 };
 
 /// What a stream parser has seen (never reset; LinkStats is filled from these).
-struct ParserStats {
-  std::uint64_t bytes = 0;         ///< fed in
+/// bytes, resyncs (runs of bytes skipped to reach the next header) and skipped: StreamCounts.
+struct ParserStats : StreamCounts {
   std::uint64_t packets = 0;       ///< delivered
   std::uint64_t bad_packets = 0;   ///< bad CRC, impossible header fields, wrong direction
-  std::uint64_t resyncs = 0;       ///< times bytes were skipped to reach the next header
-  std::uint64_t skipped = 0;       ///< bytes skipped while resynchronizing
   std::uint64_t truncated = 0;     ///< partial packets given up on (abandon_partial, discard_partial)
 };
 
@@ -131,16 +131,14 @@ class PacketParser {
   /// Drops any buffered bytes (counted as truncated when they held the start of a packet).
   void discard_partial();
   /// Bytes buffered and not yet parsed.
-  std::size_t pending() const { return buffer_.size() - start_; }
+  std::size_t pending() const { return window_.size(); }
   const ParserStats& stats() const { return stats_; }
 
  private:
-  void skip(std::size_t count);
+  void skip(std::size_t count) { window_.skip(count, stats_); }
 
   Direction direction_;
-  std::vector<std::uint8_t> buffer_;
-  std::size_t start_ = 0;
-  bool skipping_ = false;  ///< in a run of skipped bytes (one resync per run)
+  ByteWindow window_;
   ParserStats stats_;
 };
 

@@ -10,16 +10,6 @@ bool is_index(std::uint8_t byte) { return byte >= lds01::kIndexBase && byte < ld
 
 }  // namespace
 
-void LdsStreamReader::skip(std::size_t count) {
-  if (count == 0) return;
-  if (!skipping_) {
-    ++stats_.resyncs;
-    skipping_ = true;
-  }
-  stats_.skipped += count;
-  start_ += count;
-}
-
 void LdsStreamReader::on_packet(const lds01::Packet& packet, double now_s) {
   ++stats_.packets;
   packet_stamp_s_ = now_s;
@@ -46,16 +36,11 @@ void LdsStreamReader::on_packet(const lds01::Packet& packet, double now_s) {
 }
 
 int LdsStreamReader::feed(std::span<const std::uint8_t> bytes, double now_s) {
-  if (start_ > 0 && (start_ == buffer_.size() || start_ >= 4096)) {
-    buffer_.erase(buffer_.begin(), buffer_.begin() + static_cast<std::ptrdiff_t>(start_));
-    start_ = 0;
-  }
-  buffer_.insert(buffer_.end(), bytes.begin(), bytes.end());
-  stats_.bytes += bytes.size();
+  window_.feed(bytes, stats_);
   completed_ = 0;
   for (;;) {
-    const std::uint8_t* p = buffer_.data() + start_;
-    const std::size_t avail = buffer_.size() - start_;
+    const std::uint8_t* p = window_.data();
+    const std::size_t avail = window_.size();
     std::size_t at = 0;
     while (at + 1 < avail && !(p[at] == lds01::kSync && is_index(p[at + 1]))) ++at;
     // Keep a trailing 0xFA: its index byte may come with the next read.
@@ -64,11 +49,10 @@ int LdsStreamReader::feed(std::span<const std::uint8_t> bytes, double now_s) {
       break;
     }
     skip(at);
-    if (buffer_.size() - start_ < lds01::kPacketBytes) break;
-    const std::span<const std::uint8_t> candidate(buffer_.data() + start_, lds01::kPacketBytes);
+    if (window_.size() < lds01::kPacketBytes) break;
+    const std::span<const std::uint8_t> candidate(window_.data(), lds01::kPacketBytes);
     if (const std::optional<lds01::Packet> packet = lds01::decode_packet(candidate)) {
-      start_ += lds01::kPacketBytes;
-      skipping_ = false;
+      window_.consume(lds01::kPacketBytes);
       on_packet(*packet, now_s);
     } else {
       ++stats_.bad_packets;

@@ -13,16 +13,15 @@
 #include <span>
 #include <vector>
 
+#include "deploy/byte_window.hpp"
 #include "envs/navigation/lds01.hpp"
 
 namespace cpo::deploy {
 
-struct LdsStreamStats {
-  std::uint64_t bytes = 0;
+/// bytes, resyncs (runs of bytes skipped to reach a sync) and skipped: StreamCounts.
+struct LdsStreamStats : StreamCounts {
   std::uint64_t packets = 0;            ///< valid packets
   std::uint64_t bad_packets = 0;        ///< sync and index found, checksum wrong
-  std::uint64_t resyncs = 0;            ///< runs of bytes skipped to reach a sync
-  std::uint64_t skipped = 0;            ///< bytes skipped
   std::uint64_t turns = 0;              ///< complete turns delivered
   std::uint64_t incomplete_turns = 0;   ///< turns dropped for a missing packet
 };
@@ -43,12 +42,10 @@ class LdsStreamReader {
   const LdsStreamStats& stats() const { return stats_; }
 
  private:
-  void skip(std::size_t count);
+  void skip(std::size_t count) { window_.skip(count, stats_); }
   void on_packet(const envs::navigation::lds01::Packet& packet, double now_s);
 
-  std::vector<std::uint8_t> buffer_;
-  std::size_t start_ = 0;
-  bool skipping_ = false;
+  ByteWindow window_;
   envs::navigation::lds01::Scan building_;
   int next_index_ = -1;  ///< the packet index the turn in progress expects (-1: wait for 0)
   std::optional<envs::navigation::lds01::Scan> scan_;

@@ -154,6 +154,9 @@ TEST(SerialTarget, SilentBoardIsALinkErrorAtStartAndInPoll) {
 
   robot->inject("replug opencr");
   while (robot->stats().faults < 2) std::this_thread::yield();
+  // Patient with a board that is there (a loaded machine delays the simulator's answers), so
+  // that only the unplug below times out.
+  options.master.status_timeout_s = 0.2;
   SerialTarget second(options);
   second.start();
   Readings readings;

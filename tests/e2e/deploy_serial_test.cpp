@@ -38,7 +38,10 @@ std::vector<std::string> deploy_args(const json& ports, std::vector<std::string>
                                 "--lidar", ports.at("lidar").get<std::string>(), "--goal",
                                 std::to_string(ports.at("goal")[0].get<double>()) + "," +
                                     std::to_string(ports.at("goal")[1].get<double>()),
-                                "--json"};
+                                "--json",
+                                // 60 ms, not the 20 ms default: the simulator shares two cores with
+                                // the rest of the suite, and a late status must not end the run.
+                                "--status-timeout", "60"};
   args.insert(args.end(), more.begin(), more.end());
   return args;
 }

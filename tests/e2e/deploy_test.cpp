@@ -92,6 +92,7 @@ TEST(DeployCli, BadInputExits2NamingWhatWasWrong) {
   expect_input_error("--target sim --condition moon", "--condition");
   expect_input_error("--target serial --device /nonexistent/ttyACM0 --lidar /dev/null --goal 1,1", "--device");
   expect_input_error("--target serial --device /dev/null --lidar /dev/null --goal 1,1", "terminal");
+  expect_input_error("--target serial --status-timeout 0 --goal 1,1", "--status-timeout");
   const std::string regular = cpo::e2e::scratch_path("deploy", "not_a_port").string();
   std::ofstream(regular) << "x";
   expect_input_error("--target serial --device " + regular + " --lidar " + regular + " --goal 1,1", "terminal");
