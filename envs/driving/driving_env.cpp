@@ -154,16 +154,10 @@ std::optional<json> DrivingEnv::ground_truth_scm() const {
   return ground_truth_scm_json(sim_.world(), drawn_condition());
 }
 
-Eigen::VectorXd DrivingEnv::scm_values() const {
-  return Eigen::Map<const Eigen::VectorXd>(values_.data(), kVarCount);
-}
+Eigen::VectorXd DrivingEnv::scm_values() const { return values_.vector(); }
 
 Eigen::VectorXd DrivingEnv::observe(const Eigen::VectorXd& scm_values) const {
-  if (scm_values.size() != kVarCount)
-    throw std::invalid_argument("driving: observe() takes " + std::to_string(kVarCount) + " SCM values");
-  Values v;
-  std::copy(scm_values.data(), scm_values.data() + kVarCount, v.data());
-  return render(v);
+  return render(Values::from_vector(scm_values, "driving"));
 }
 
 std::map<std::string, double> DrivingEnv::read_observation(const Eigen::VectorXd& obs) const {

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "envs/driving/params.hpp"
+#include "scm/values.hpp"
 
 namespace cpo::envs::driving {
 
@@ -41,17 +42,7 @@ constexpr int index(Var var) { return static_cast<int>(var); }
 inline constexpr int kVarCount = index(Var::horizon_reward) + 1;
 
 /// One value per SCM variable, indexed by Var.
-class Values {
- public:
-  double& operator[](Var var) { return values_[static_cast<std::size_t>(index(var))]; }
-  double operator[](Var var) const { return values_[static_cast<std::size_t>(index(var))]; }
-  /// The kVarCount values in Var order.
-  double* data() { return values_.data(); }
-  const double* data() const { return values_.data(); }
-
- private:
-  std::array<double, kVarCount> values_{};
-};
+using Values = scm::VarValues<Var, kVarCount>;
 
 /// Name of a variable as it appears in the SCM spec.
 const char* var_name(Var var);

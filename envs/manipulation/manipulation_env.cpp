@@ -168,16 +168,10 @@ std::optional<json> ManipulationEnv::ground_truth_scm() const {
   return ground_truth_scm_json(sim_.world(), condition_params(condition_, actuator_noise_sd_));
 }
 
-Eigen::VectorXd ManipulationEnv::scm_values() const {
-  return Eigen::Map<const Eigen::VectorXd>(values_.data(), kVarCount);
-}
+Eigen::VectorXd ManipulationEnv::scm_values() const { return values_.vector(); }
 
 Eigen::VectorXd ManipulationEnv::observe(const Eigen::VectorXd& scm_values) const {
-  if (scm_values.size() != kVarCount)
-    throw std::invalid_argument("manipulation: observe() takes " + std::to_string(kVarCount) + " SCM values");
-  Values v;
-  std::copy(scm_values.data(), scm_values.data() + kVarCount, v.data());
-  return render(v);
+  return render(Values::from_vector(scm_values, "manipulation"));
 }
 
 std::map<std::string, double> ManipulationEnv::read_observation(const Eigen::VectorXd& obs) const {

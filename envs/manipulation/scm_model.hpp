@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "envs/manipulation/params.hpp"
+#include "scm/values.hpp"
 
 namespace cpo::envs::manipulation {
 
@@ -30,16 +31,7 @@ constexpr int index(Var var) { return static_cast<int>(var); }
 inline constexpr int kVarCount = index(Var::step_reward) + 1;
 
 /// One value per SCM variable, indexed by Var.
-class Values {
- public:
-  double& operator[](Var var) { return values_[static_cast<std::size_t>(index(var))]; }
-  double operator[](Var var) const { return values_[static_cast<std::size_t>(index(var))]; }
-  double* data() { return values_.data(); }
-  const double* data() const { return values_.data(); }
-
- private:
-  std::array<double, kVarCount> values_{};
-};
+using Values = scm::VarValues<Var, kVarCount>;
 
 /// Name of a variable as it appears in the SCM spec.
 const char* var_name(Var var);

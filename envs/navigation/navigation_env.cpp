@@ -133,14 +133,10 @@ std::optional<json> NavigationEnv::ground_truth_scm() const {
   return ground_truth_scm_json(sim_.robot(), sim_.world(), sim_.camera(), drawn_condition());
 }
 
-Eigen::VectorXd NavigationEnv::scm_values() const { return Eigen::Map<const Eigen::VectorXd>(values_.data(), kVarCount); }
+Eigen::VectorXd NavigationEnv::scm_values() const { return values_.vector(); }
 
 Eigen::VectorXd NavigationEnv::observe(const Eigen::VectorXd& scm_values) const {
-  if (scm_values.size() != kVarCount)
-    throw std::invalid_argument("navigation: observe() takes " + std::to_string(kVarCount) + " SCM values");
-  Values v;
-  std::copy(scm_values.data(), scm_values.data() + kVarCount, v.data());
-  return render(v);
+  return render(Values::from_vector(scm_values, "navigation"));
 }
 
 std::map<std::string, double> NavigationEnv::read_observation(const Eigen::VectorXd& obs) const {

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "envs/navigation/params.hpp"
+#include "scm/values.hpp"
 
 namespace cpo::envs::navigation {
 
@@ -33,16 +34,7 @@ inline constexpr int kVarCount = index(Var::navigation_reward) + 1;
 inline constexpr int gesture_none = 0, gesture_stop = 1, gesture_go = 2;
 
 /// One value per SCM variable, indexed by Var.
-class Values {
- public:
-  double& operator[](Var var) { return values_[static_cast<std::size_t>(index(var))]; }
-  double operator[](Var var) const { return values_[static_cast<std::size_t>(index(var))]; }
-  double* data() { return values_.data(); }
-  const double* data() const { return values_.data(); }
-
- private:
-  std::array<double, kVarCount> values_{};
-};
+using Values = scm::VarValues<Var, kVarCount>;
 
 /// Name of a variable as it appears in the SCM spec.
 const char* var_name(Var var);
