@@ -7,6 +7,7 @@
 
 #include "core/error.hpp"
 #include "episodes.hpp"
+#include "../tier_checks.hpp"
 
 namespace cpo::envs::driving {
 namespace {
@@ -97,28 +98,10 @@ TEST(DrivingEnv, RainIntensityOptionFixesEveryEpisodesRain) {
 }
 
 TEST(DrivingEnv, ACollisionIsChargedThePenaltyOnItsStep) {
-  // Full throttle straight ahead on a seed whose run hits something: the step that collides
-  // pays the configured charge on top of the step reward, every other step is unchanged.
-  auto run = [](double penalty) {
-    std::unique_ptr<rl::Env> env = rl::make_env("driving", {{"collision_penalty", penalty}});
-    env->reset(3);
-    std::vector<double> rewards;
-    Eigen::VectorXd full_throttle(2);
-    full_throttle << 0.0, 1.0;
-    for (;;) {
-      const rl::Step step = env->step(full_throttle);
-      rewards.push_back(step.reward);
-      if (step.terminated || step.truncated) {
-        EXPECT_EQ(step.cost, 1.0) << "this seed's full-throttle run collides";
-        break;
-      }
-    }
-    return rewards;
-  };
-  const std::vector<double> charged = run(10.0), free = run(0.0);
-  ASSERT_EQ(charged.size(), free.size());
-  for (std::size_t i = 0; i + 1 < charged.size(); ++i) EXPECT_EQ(charged[i], free[i]);
-  EXPECT_DOUBLE_EQ(charged.back(), free.back() - 10.0);
+  // Full throttle straight ahead on a seed whose run hits something.
+  Eigen::VectorXd full_throttle(2);
+  full_throttle << 0.0, 1.0;
+  envs::testing::expect_collision_charged("driving", 3, full_throttle);
   EXPECT_DOUBLE_EQ(DrivingEnv().sim().world().collision_penalty, 10.0) << "the documented default";
   EXPECT_THROW(rl::make_env("driving", {{"collision_penalty", -1.0}}), InputError);
   EXPECT_THROW(rl::make_env("driving", {{"collision_penalty", "high"}}), InputError);

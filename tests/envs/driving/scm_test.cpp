@@ -10,6 +10,7 @@
 #include <Eigen/QR>
 
 #include "episodes.hpp"
+#include "../tier_checks.hpp"
 #include "scm/scm.hpp"
 #include "scm/simulate.hpp"
 
@@ -209,8 +210,7 @@ TEST(DrivingScm, CollisionRiskFlagsTheActionsThatHitPedestrians) {
     do {
       Eigen::VectorXd action = *env.reference_action();
       action(1) = 1.0;
-      const Eigen::VectorXd values = env.scm_values();
-      std::copy(values.data(), values.data() + kVarCount, before.data());
+      before = Values::from_vector(env.scm_values(), "driving");
       before[Var::steer] = action(0);
       before[Var::accel] = action(1);
       derive_values(env.sim().world(), before, true);
@@ -263,21 +263,13 @@ TEST(DrivingScm, EngineDoActionQueryAgreesWithTheSimulatorsMechanisms) {
   const scm::Scm model = scm::load_scm(*env.ground_truth_scm());
   const std::set<std::string> descendants = {"accel", "horizon_progress", "time_to_collision", "collision_risk",
                                              "accel_effort", "horizon_reward"};
-  scm::Table context;
   const Eigen::VectorXd values = env.scm_values();
-  std::vector<double> row;
-  for (int i = 0; i < kVarCount; ++i) {
-    if (descendants.count(var_name(Var(i)))) continue;
-    context.columns.emplace_back(var_name(Var(i)));
-    row.push_back(values(i));
-  }
-  context.values = Eigen::Map<Eigen::MatrixXd>(row.data(), 1, static_cast<Eigen::Index>(row.size()));
+  const scm::Table context = envs::testing::context_without(values, descendants, var_name);
   Rng rng(3);
   for (double a : {-1.0, -0.3, 0.0, 0.5, 1.0}) {
     const Eigen::VectorXd engine =
         scm::expected_outcome(model, context, {scm::set_value("accel", a)}, "horizon_reward", 4, rng);
-    Values expected{};
-    std::copy(values.data(), values.data() + kVarCount, expected.data());
+    Values expected = Values::from_vector(values, "driving");
     expected[Var::accel] = a;
     derive_values(env.sim().world(), expected, true);
     EXPECT_NEAR(engine(0), expected[Var::horizon_reward], 1e-9) << "do(accel = " << a << ")";

@@ -10,6 +10,7 @@
 #include <set>
 
 #include "episodes.hpp"
+#include "../tier_checks.hpp"
 #include "scm/scm.hpp"
 #include "scm/simulate.hpp"
 
@@ -315,28 +316,19 @@ TEST(ManipulationScm, EngineDoActionQueryAgreesWithTheSimulatorsMechanisms) {
   ASSERT_EQ(env.sim().reference().phase, Phase::lift);
   const scm::Scm model = scm::load_scm(*env.ground_truth_scm());
   const std::set<std::string> descendants = {"vz", "grip_force", "slip", "step_reward"};
-  scm::Table context;
   const Eigen::VectorXd values = env.scm_values();
-  std::vector<double> row;
-  for (int i = 0; i < kVarCount; ++i) {
-    if (descendants.count(var_name(Var(i)))) continue;
-    context.columns.emplace_back(var_name(Var(i)));
-    row.push_back(values(i));
-  }
-  context.values = Eigen::Map<Eigen::MatrixXd>(row.data(), 1, static_cast<Eigen::Index>(row.size()));
+  const scm::Table context = envs::testing::context_without(values, descendants, var_name);
   Rng rng(3);
   for (double a : {-0.5, 0.0, 0.3, 1.0}) {
     const Eigen::VectorXd engine =
         scm::expected_outcome(model, context, {scm::set_value("vz", a)}, "step_reward", 4, rng);
-    Values expected{};
-    std::copy(values.data(), values.data() + kVarCount, expected.data());
+    Values expected = Values::from_vector(values, "manipulation");
     expected[Var::vz] = a;
     derive_values(env.sim().world(), env.sim().condition(), expected);
     EXPECT_NEAR(engine(0), expected[Var::step_reward], 1e-9) << "do(vz = " << a << ")";
   }
   // A fast lift at the failed limit slips where the reference's ramp does not.
-  Values fast{};
-  std::copy(values.data(), values.data() + kVarCount, fast.data());
+  Values fast = Values::from_vector(values, "manipulation");
   fast[Var::vz] = 1.0;
   fast[Var::grip] = 1.0;
   derive_values(env.sim().world(), env.sim().condition(), fast);

@@ -7,6 +7,7 @@
 
 #include "core/error.hpp"
 #include "episodes.hpp"
+#include "../tier_checks.hpp"
 
 namespace cpo::envs::navigation {
 namespace {
@@ -275,26 +276,10 @@ TEST(NavigationEnv, ReadObservationUsesTheObservationAlone) {
 }
 
 TEST(NavigationEnv, ACollisionIsChargedThePenaltyOnItsStep) {
-  auto run = [](double penalty) {
-    std::unique_ptr<rl::Env> env = rl::make_env("navigation", {{"collision_penalty", penalty}});
-    env->reset(3);
-    std::vector<double> rewards;
-    Eigen::VectorXd spin_out(2);
-    spin_out << 1.0, 0.2;
-    for (;;) {
-      const rl::Step step = env->step(spin_out);
-      rewards.push_back(step.reward);
-      if (step.terminated || step.truncated) {
-        EXPECT_EQ(step.cost, 1.0) << "this seed's open-loop circle hits something";
-        break;
-      }
-    }
-    return rewards;
-  };
-  const std::vector<double> charged = run(10.0), free = run(0.0);
-  ASSERT_EQ(charged.size(), free.size());
-  for (std::size_t i = 0; i + 1 < charged.size(); ++i) EXPECT_EQ(charged[i], free[i]);
-  EXPECT_DOUBLE_EQ(charged.back(), free.back() - 10.0);
+  // An open-loop circle on a seed where it hits something.
+  Eigen::VectorXd spin_out(2);
+  spin_out << 1.0, 0.2;
+  envs::testing::expect_collision_charged("navigation", 3, spin_out);
 }
 
 }  // namespace

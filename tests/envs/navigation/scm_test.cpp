@@ -11,6 +11,7 @@
 #include <Eigen/QR>
 
 #include "episodes.hpp"
+#include "../tier_checks.hpp"
 #include "scm/scm.hpp"
 #include "scm/simulate.hpp"
 
@@ -284,8 +285,7 @@ TEST(NavigationScm, CollisionRiskFlagsTheActionsThatCollide) {
       Eigen::VectorXd action = policy(env);
       action(0) = 1.0;
       action(1) *= 0.3;
-      const Eigen::VectorXd values = env.scm_values();
-      std::copy(values.data(), values.data() + kVarCount, before.data());
+      before = Values::from_vector(env.scm_values(), "navigation");
       before[Var::navigation_velocity] = action(0);
       before[Var::turn_rate] = action(1);
       derive_values(env.sim().robot(), env.sim().world(), env.sim().camera(), before, 0.0, true);
@@ -311,23 +311,15 @@ TEST(NavigationScm, EngineDoActionQueryAgreesWithTheSimulatorsMechanisms) {
   const scm::Scm model = scm::load_scm(*env.ground_truth_scm());
   const std::set<std::string> descendants = {"navigation_velocity", "turn_rate", "goal_progress", "stop_violation",
                                              "collision_risk", "navigation_reward"};
-  scm::Table context;
   const Eigen::VectorXd values = env.scm_values();
-  std::vector<double> row;
-  for (int i = 0; i < kVarCount; ++i) {
-    if (descendants.count(var_name(Var(i)))) continue;
-    context.columns.emplace_back(var_name(Var(i)));
-    row.push_back(values(i));
-  }
-  context.values = Eigen::Map<Eigen::MatrixXd>(row.data(), 1, static_cast<Eigen::Index>(row.size()));
+  const scm::Table context = envs::testing::context_without(values, descendants, var_name);
   Rng rng(3);
   for (double v : {-1.0, 0.0, 0.5, 1.0}) {
     for (double w : {-0.5, 0.0, 0.7}) {
       const Eigen::VectorXd engine = scm::expected_outcome(
           model, context, {scm::set_value("navigation_velocity", v), scm::set_value("turn_rate", w)}, "navigation_reward",
           4, rng);
-      Values expected{};
-      std::copy(values.data(), values.data() + kVarCount, expected.data());
+      Values expected = Values::from_vector(values, "navigation");
       expected[Var::navigation_velocity] = v;
       expected[Var::turn_rate] = w;
       derive_values(env.sim().robot(), env.sim().world(), env.sim().camera(), expected,
