@@ -54,6 +54,10 @@ double sd_of(const Eigen::VectorXd& v) { return standard_deviation(v, Divisor::p
 void declare_cpo_section(ConfigSchema& schema) {
   schema.section("/cpo", "CPO: the causal advantage A = A_GAE + λ·Φ (docs/cfs.md)");
   schema.number("/cpo/lambda", 0.0, "weight λ of the normalized causal term Φ (1; 0 = PPO exactly)").at_least(0.0);
+  schema.choice("/cpo/phi_scale", {"batch", "reward"}, "batch",
+                "how Φ meets the GAE advantages: standardized over the rollout batch (every batch's Φ gets sd 1, "
+                "however little the action moves R), or kept in the reward node's units times the trainer's reward "
+                "scale (scaled / raw rewards of the batch), so that λ weighs a reward difference against the rewards");
   schema.integer("/cpo/k_samples", 8, "noise draws K per interventional expectation (1)").at_least(1);
   schema.choice("/cpo/observational", {"policy", "kernel"}, "policy",
                 "estimator of E_obs[R | A = a_t]: the SCM's expectation under A ~ π(·|s_t) (Φ is an SCM-model "
@@ -94,6 +98,7 @@ CausalAdvantageConfig parse_cpo_section(const json& resolved, const std::string&
   const json& section = resolved.at("cpo");
   CausalAdvantageConfig config;
   config.lambda = section.at("lambda").get<double>();
+  config.phi_scale = section.at("phi_scale").get<std::string>() == "reward" ? PhiScale::reward : PhiScale::batch;
   config.k_samples = section.at("k_samples").get<int>();
   config.observational = parse_observational(section.at("observational").get<std::string>(), file, "/cpo/observational");
   config.policy_samples = section.at("policy_samples").get<int>();
@@ -404,14 +409,20 @@ void CausalAdvantage::correct_advantages(RolloutBuffer& rollout, VectorEnv&, Met
   const auto start = std::chrono::steady_clock::now();
   const CausalTerms terms = causal_terms(rollout);
   const double mean = mean_of(terms.phi), sd = sd_of(terms.phi);
+  // batch: (Φ − mean) / sd; reward: Φ times the reward scale of the batch (1 when unscaled).
+  const bool reward_units = config_.phi_scale == PhiScale::reward;
+  const double raw_norm = rollout.raw_rewards.norm();
+  const double reward_scale = reward_units && raw_norm > 0.0 ? rollout.rewards.norm() / raw_norm : 1.0;
   for (Eigen::Index t = 0; t < rollout.num_steps; ++t) {
     for (Eigen::Index i = 0; i < rollout.num_envs; ++i) {
-      const double normalized = (terms.phi(rollout.row(t, i)) - mean) / (sd + kNormalizeEpsilon);
-      rollout.advantages(t, i) += config_.lambda * normalized;
+      const double phi = terms.phi(rollout.row(t, i));
+      const double scaled = reward_units ? reward_scale * phi : (phi - mean) / (sd + kNormalizeEpsilon);
+      rollout.advantages(t, i) += config_.lambda * scaled;
     }
   }
   metrics.emplace_back("causal/phi_mean", mean);
   metrics.emplace_back("causal/phi_sd", sd);
+  if (reward_units) metrics.emplace_back("causal/reward_scale", reward_scale);
   metrics.emplace_back("causal/interventional_mean", mean_of(terms.interventional));
   metrics.emplace_back("causal/observational_mean", mean_of(terms.observational));
   if (discovered_) {

@@ -26,8 +26,16 @@ enum class ObservationalEstimator {
   kernel,  ///< Nadaraya–Watson over the batch's (action, outcome) pairs (kept for study)
 };
 
+/// How Φ is put on the scale of the GAE advantages before λ weighs it (/cpo/phi_scale).
+enum class PhiScale {
+  batch,   ///< (Φ − mean) / sd over the rollout batch (the default): every batch's Φ has sd 1
+  reward,  ///< Φ × the trainer's reward scale (scaled / raw rewards over the batch): Φ stays in
+           ///< the reward's units, so an action that changes R little changes A little
+};
+
 struct CausalAdvantageConfig {
   double lambda = 0.0;          ///< weight of Φ (0: plain PPO)
+  PhiScale phi_scale = PhiScale::batch;
   int k_samples = 8;            ///< noise draws per interventional expectation
   ObservationalEstimator observational = ObservationalEstimator::policy;
   int policy_samples = 4;       ///< actions drawn per state by the `policy` estimator
@@ -105,7 +113,7 @@ class CausalAdvantage final : public AdvantageCorrection {
   /// Needed before the first correction when observational == policy.
   void bind_policy(ActorCritic& policy) override { policy_ = &policy; }
 
-  /// A += λ · normalize(Φ), logging causal/phi_mean, causal/phi_sd (before normalization),
+  /// A += λ · scaled(Φ) (PhiScale), logging causal/phi_mean, causal/phi_sd (before scaling),
   /// causal/interventional_mean, causal/observational_mean and causal/seconds. λ = 0: nothing.
   void correct_advantages(RolloutBuffer& rollout, VectorEnv& envs, MetricsRow& metrics) override;
 

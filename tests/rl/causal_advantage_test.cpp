@@ -154,6 +154,50 @@ TEST(CausalAdvantage, PhiOnAProductScmMatchesAHandComputation) {
   EXPECT_NEAR(metrics[1].second, phi_sd, 1e-12);
 }
 
+TEST(CausalAdvantage, RewardPhiScaleKeepsPhiInTheRewardsUnits) {
+  // /cpo/phi_scale = reward: A += λ Φ s, s = ‖scaled rewards‖ / ‖raw rewards‖ of the batch.
+  ProductWorld env;
+  CausalAdvantageConfig config;
+  config.lambda = 0.5;
+  config.observational = ObservationalEstimator::kernel;
+  config.phi_scale = PhiScale::reward;
+  const std::vector<double> c = {1.0, -1.0, 2.0, 0.5};
+  const std::vector<double> a = {0.5, 0.5, -0.5, 1.5};
+  RolloutBuffer rollout = product_rollout(c, a);
+  for (Eigen::Index t = 0; t < 2; ++t) {
+    for (Eigen::Index i = 0; i < 2; ++i) {
+      rollout.raw_rewards(t, i) = 1.0 + static_cast<double>(rollout.row(t, i));
+      rollout.rewards(t, i) = 0.25 * rollout.raw_rewards(t, i);  // a reward scaler dividing by 4
+    }
+  }
+  const CausalTerms terms = CausalAdvantage(config, env).causal_terms(rollout);
+  const Eigen::MatrixXd before = rollout.advantages;
+  ProductWorld prototype;
+  std::vector<std::unique_ptr<Env>> envs;
+  envs.push_back(prototype.clone());
+  VectorEnv vector_env(std::move(envs), 1, nullptr);
+  MetricsRow metrics;
+  CausalAdvantage(config, env).correct_advantages(rollout, vector_env, metrics);
+  for (Eigen::Index t = 0; t < 2; ++t) {
+    for (Eigen::Index i = 0; i < 2; ++i)
+      EXPECT_NEAR(rollout.advantages(t, i), before(t, i) + 0.5 * 0.25 * terms.phi(rollout.row(t, i)), 1e-12);
+  }
+  ASSERT_EQ(metrics.size(), 6u);
+  EXPECT_EQ(metrics[2].first, "causal/reward_scale");
+  EXPECT_NEAR(metrics[2].second, 0.25, 1e-12);
+
+  // Without reward scaling (raw = scaled rewards), Φ is added in the reward's own units.
+  RolloutBuffer unscaled = product_rollout(c, a);
+  unscaled.raw_rewards = unscaled.rewards = Eigen::MatrixXd::Constant(2, 2, 3.0);
+  const Eigen::MatrixXd unscaled_before = unscaled.advantages;
+  MetricsRow unscaled_metrics;
+  CausalAdvantage(config, env).correct_advantages(unscaled, vector_env, unscaled_metrics);
+  for (Eigen::Index t = 0; t < 2; ++t) {
+    for (Eigen::Index i = 0; i < 2; ++i)
+      EXPECT_NEAR(unscaled.advantages(t, i), unscaled_before(t, i) + 0.5 * terms.phi(unscaled.row(t, i)), 1e-12);
+  }
+}
+
 /// `spec` written to a file of the test's temp dir, as the source expert:FILE.
 std::string expert_source(const nlohmann::json& spec, const std::string& name) {
   const std::string path = ::testing::TempDir() + "/" + name + ".json";
