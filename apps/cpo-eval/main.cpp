@@ -5,6 +5,7 @@
 #include <iostream>
 
 #include "core/app.hpp"
+#include "core/config.hpp"
 #include "core/error.hpp"
 #include "core/run_dir.hpp"
 #include "eval/env_evaluation.hpp"
@@ -106,13 +107,12 @@ int main(int argc, char** argv) {
       if (!screen.empty()) options.screen = screen == "on";
       options.explainer = cpo::explain::parse_explainer_kind(explainer, "<command line>", "--explainer");
       for (const std::string& setting : env_options) {
+        const std::string source = "--env-option " + setting;
         const std::size_t equals = setting.find('=');
         if (equals == std::string::npos || equals == 0)
-          throw cpo::InputError("--env-option", setting, "KEY=VALUE (an env option and its value)");
-        const std::string value = setting.substr(equals + 1);
-        cpo::json parsed = cpo::json::parse(value, nullptr, false);
-        if (parsed.is_discarded()) parsed = value;  // not JSON: the text itself
-        options.env_options[setting.substr(0, equals)] = parsed;
+          throw cpo::InputError(source, "", "KEY=VALUE (an env option and its value)");
+        const std::string key = setting.substr(0, equals);
+        options.env_options[key] = cpo::parse_command_line_value(setting.substr(equals + 1), source, "/" + key);
       }
       report = cpo::eval::evaluate_run(run, options).document;
       cpo::write_json_atomic(run.eval_json(), report);

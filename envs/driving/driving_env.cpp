@@ -205,26 +205,14 @@ std::unique_ptr<rl::Env> DrivingEnv::clone() const { return std::make_unique<Dri
 namespace {
 
 std::unique_ptr<rl::Env> make_driving(const json& options) {
-  std::string condition = "train";
-  WorldParams world;
-  std::optional<double> rain_intensity;
   reject_unknown_keys(options, "", {"condition", "collision_penalty", "rain_intensity"}, "");
-  if (options.contains("condition")) {
-    if (!options["condition"].is_string()) throw InputError("", "/condition", "a condition name (string)");
-    condition = options["condition"].get<std::string>();
-  }
-  if (options.contains("collision_penalty")) {
-    const json& penalty = options["collision_penalty"];
-    if (!penalty.is_number() || !std::isfinite(penalty.get<double>()) || penalty.get<double>() < 0.0)
-      throw InputError("", "/collision_penalty", "a number >= 0 (reward charged on a collision)");
-    world.collision_penalty = penalty.get<double>();
-  }
-  if (options.contains("rain_intensity")) {
-    const json& rain = options["rain_intensity"];
-    if (!rain.is_number() || !(rain.get<double>() >= 0.0 && rain.get<double>() <= 1.0))
-      throw InputError("", "/rain_intensity", "a number in [0, 1] (every episode's rain, instead of the condition's draw)");
-    rain_intensity = rain.get<double>();
-  }
+  const std::string condition = rl::string_option(options, "condition", "train", "a condition name (string)");
+  WorldParams world;
+  if (const auto penalty = rl::number_option(options, "collision_penalty", 0.0, std::numeric_limits<double>::infinity(),
+                                             "a number >= 0 (reward charged on a collision)"))
+    world.collision_penalty = *penalty;
+  const std::optional<double> rain_intensity = rl::number_option(
+      options, "rain_intensity", 0.0, 1.0, "a number in [0, 1] (every episode's rain, instead of the condition's draw)");
   try {
     return std::make_unique<DrivingEnv>(condition, std::move(world), rain_intensity);
   } catch (const InputError& error) {

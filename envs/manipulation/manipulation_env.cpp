@@ -208,13 +208,6 @@ std::unique_ptr<rl::Env> ManipulationEnv::clone() const { return std::make_uniqu
 
 namespace {
 
-double non_negative_option(const json& options, const char* key, const char* what) {
-  const json& value = options[key];
-  if (!value.is_number() || !std::isfinite(value.get<double>()) || value.get<double>() < 0.0)
-    throw InputError("", std::string("/") + key, what);
-  return value.get<double>();
-}
-
 /// The reward's weights an experiment can set (env options, each a number >= 0): the member of
 /// WorldParams each sets and what it is.
 struct RewardOption {
@@ -238,17 +231,16 @@ std::unique_ptr<rl::Env> make_manipulation(const json& options) {
   std::vector<std::string> keys = {"condition", "actuator_noise_sd"};
   for (const RewardOption& option : kRewardOptions) keys.emplace_back(option.key);
   reject_unknown_keys(options, "", keys, "");
-  if (options.contains("condition")) {
-    if (!options["condition"].is_string()) throw InputError("", "/condition", "a condition name (string)");
-    condition = options["condition"].get<std::string>();
-  }
+  condition = rl::string_option(options, "condition", condition, "a condition name (string)");
+  constexpr double kNoUpperBound = std::numeric_limits<double>::infinity();
   for (const RewardOption& option : kRewardOptions) {
-    if (options.contains(option.key))
-      world.*option.member = non_negative_option(options, option.key, (std::string("a number >= 0 (") + option.what + ")").c_str());
+    if (const auto weight = rl::number_option(options, option.key, 0.0, kNoUpperBound,
+                                              std::string("a number >= 0 (") + option.what + ")"))
+      world.*option.member = *weight;
   }
-  if (options.contains("actuator_noise_sd"))
-    noise_sd = non_negative_option(options, "actuator_noise_sd",
-                                   "a number >= 0 (sd of the motor force gain in condition actuator_noise)");
+  noise_sd = rl::number_option(options, "actuator_noise_sd", 0.0, kNoUpperBound,
+                               "a number >= 0 (sd of the motor force gain in condition actuator_noise)")
+                 .value_or(noise_sd);
   try {
     return std::make_unique<ManipulationEnv>(condition, std::move(world), noise_sd);
   } catch (const InputError& error) {

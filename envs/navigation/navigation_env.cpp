@@ -194,31 +194,16 @@ namespace {
 
 std::unique_ptr<rl::Env> make_navigation(const json& options) {
   reject_unknown_keys(options, "", {"condition", "robot", "collision_penalty", "sector_dropout"}, "");
-  std::string condition = "train";
-  if (options.contains("condition")) {
-    if (!options["condition"].is_string()) throw InputError("", "/condition", "a condition name (string)");
-    condition = options["condition"].get<std::string>();
-  }
-  RobotModel robot = burger();
-  if (options.contains("robot")) {
-    if (!options["robot"].is_string()) throw InputError("", "/robot", "a TurtleBot3 model: burger or waffle_pi");
-    robot = robot_model(options["robot"].get<std::string>());
-  }
+  const std::string condition = rl::string_option(options, "condition", "train", "a condition name (string)");
+  const RobotModel robot = robot_model(
+      rl::string_option(options, "robot", "burger", "a TurtleBot3 model: burger or waffle_pi"));
   WorldParams world;
-  if (options.contains("collision_penalty")) {
-    const json& penalty = options["collision_penalty"];
-    if (!penalty.is_number() || !std::isfinite(penalty.get<double>()) || penalty.get<double>() < 0.0)
-      throw InputError("", "/collision_penalty", "a number >= 0 (reward charged on a collision)");
-    world.collision_penalty = penalty.get<double>();
-  }
-  std::optional<double> sector_dropout;
-  if (options.contains("sector_dropout")) {
-    const json& p = options["sector_dropout"];
-    if (!p.is_number() || !(p.get<double>() >= 0.0 && p.get<double>() <= 1.0))
-      throw InputError("", "/sector_dropout",
-                       "a number in [0, 1] (P(a 15-degree scan sector is missing) under the LiDAR fault of sensor_dropout)");
-    sector_dropout = p.get<double>();
-  }
+  if (const auto penalty = rl::number_option(options, "collision_penalty", 0.0, std::numeric_limits<double>::infinity(),
+                                             "a number >= 0 (reward charged on a collision)"))
+    world.collision_penalty = *penalty;
+  const std::optional<double> sector_dropout = rl::number_option(
+      options, "sector_dropout", 0.0, 1.0,
+      "a number in [0, 1] (P(a 15-degree scan sector is missing) under the LiDAR fault of sensor_dropout)");
   try {
     return std::make_unique<NavigationEnv>(condition, std::move(robot), world, sector_dropout);
   } catch (const InputError& error) {

@@ -480,27 +480,33 @@ std::pair<std::string, json> parse_override(std::string_view argument, const Con
     throw InputError(source, pointer, "a config value, but " + pointer + " is a section with the keys " +
                                           join_names(allowed_children(schema.keys(), pointer)));
   }
-  json value;
   const bool textual = key != nullptr && (key->type == ConfigType::string || key->type == ConfigType::choice);
-  if (textual && (text.empty() || text.front() != '"')) {
-    value = text;
+  json value = parse_command_line_value(text, source, pointer, textual && (text.empty() || text.front() != '"'));
+  if (key != nullptr) value = check_config_value(*key, value, source);
+  return {pointer, value};
+}
+
+json parse_command_line_value(std::string_view text, const std::string& source, const std::string& pointer,
+                              bool as_text) {
+  json value;
+  if (as_text) {
+    value = std::string(text);
   } else {
     try {
       value = parse_json(text, source, pointer);
     } catch (const JsonSyntaxError&) {
-      value = text;  // a bare word, e.g. --set /env/name=cartpole
+      value = std::string(text);  // a bare word, e.g. --set /env/name=cartpole
     }
   }
-  if (key != nullptr) value = check_config_value(*key, value, source);
   if (value.is_string()) {
-    // A bare word skipped the parser's UTF-8 check; the resolved config must be writable JSON.
+    // A bare word skipped the parser's UTF-8 check; what it goes into must be writable JSON.
     try {
       (void)value.dump();
     } catch (const json::type_error&) {
       throw InputError(source, pointer, "text in UTF-8 (the value has an invalid byte sequence)");
     }
   }
-  return {pointer, value};
+  return value;
 }
 
 json load_config(const std::filesystem::path& path, const ConfigSchema& schema,

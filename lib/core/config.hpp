@@ -151,6 +151,13 @@ json check_config_value(const ConfigKey& key, const json& value, const std::stri
 /// number beyond double range, nesting too deep, a duplicate key).
 std::pair<std::string, json> parse_override(std::string_view argument, const ConfigSchema& schema);
 
+/// The VALUE of a command-line KEY=VALUE (--set, cpo-eval --env-option): JSON read through the
+/// input layer's limits (depth, number range, duplicate keys), else the text itself as a bare
+/// word (always the text when `as_text`); InputError(source, pointer, ...) for JSON it refuses or
+/// text that is not UTF-8.
+json parse_command_line_value(std::string_view text, const std::string& source, const std::string& pointer,
+                              bool as_text = false);
+
 /// Reads the config file at `path` (an empty path means "no file": defaults only), applies
 /// `overrides` ("/ptr=VALUE" strings from --set, later ones win) and resolves it with `schema`.
 /// Each override is checked on its own first (errors name "--set /ptr=VALUE" as the file), then

@@ -411,8 +411,8 @@ void CausalAdvantage::correct_advantages(RolloutBuffer& rollout, VectorEnv&, Met
   const double mean = mean_of(terms.phi), sd = sd_of(terms.phi);
   // batch: (Φ − mean) / sd; reward: Φ times the reward scale of the batch (1 when unscaled).
   const bool reward_units = config_.phi_scale == PhiScale::reward;
-  const double raw_norm = rollout.raw_rewards.norm();
-  const double reward_scale = reward_units && raw_norm > 0.0 ? rollout.rewards.norm() / raw_norm : 1.0;
+  double reward_scale = 1.0;
+  if (reward_units && rollout.raw_rewards.norm() > 0.0) reward_scale = rollout.rewards.norm() / rollout.raw_rewards.norm();
   for (Eigen::Index t = 0; t < rollout.num_steps; ++t) {
     for (Eigen::Index i = 0; i < rollout.num_envs; ++i) {
       const double phi = terms.phi(rollout.row(t, i));

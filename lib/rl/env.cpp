@@ -1,6 +1,7 @@
 #include "rl/env.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <mutex>
 #include <stdexcept>
@@ -31,6 +32,23 @@ std::mutex& registry_mutex() {
 
 Eigen::VectorXd Env::observe(const Eigen::VectorXd& /*scm_values*/) const {
   throw std::logic_error("env '" + spec().name + "' has no SCM: observe() is not available");
+}
+
+std::string string_option(const nlohmann::json& options, const std::string& key, const std::string& fallback,
+                          const std::string& expected) {
+  const auto found = options.find(key);
+  if (found == options.end()) return fallback;
+  if (!found->is_string()) throw InputError("", "/" + key, expected);
+  return found->get<std::string>();
+}
+
+std::optional<double> number_option(const nlohmann::json& options, const std::string& key, double lo, double hi,
+                                    const std::string& expected) {
+  const auto found = options.find(key);
+  if (found == options.end()) return std::nullopt;
+  const double value = found->is_number() ? found->get<double>() : std::nan("");
+  if (!std::isfinite(value) || value < lo || value > hi) throw InputError("", "/" + key, expected);
+  return value;
 }
 
 bool register_env(const std::string& name, EnvFactory factory, std::string description) {

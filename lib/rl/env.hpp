@@ -150,6 +150,15 @@ void require_condition(const EnvSpec& spec, const std::string& condition);
 /// re-throws it with the config file and the full pointer (/env/options/key).
 using EnvFactory = std::function<std::unique_ptr<Env>(const nlohmann::json& options)>;
 
+/// A factory's readers of its options, so that every env checks them alike. Each throws
+/// InputError("", "/key", expected) when `options[key]` is not what it should be.
+/// The string option `key`, or `fallback` when absent.
+std::string string_option(const nlohmann::json& options, const std::string& key, const std::string& fallback,
+                          const std::string& expected);
+/// The finite number option `key` in [lo, hi], or std::nullopt when absent.
+std::optional<double> number_option(const nlohmann::json& options, const std::string& key, double lo, double hi,
+                                    const std::string& expected);
+
 /// Registers a factory under `name`; envs call this from a static registrar in their family.
 bool register_env(const std::string& name, EnvFactory factory, std::string description);
 /// Throws InputError(file, pointer, "a registered env name (got ...; one of: ...)") unless `name` is registered.

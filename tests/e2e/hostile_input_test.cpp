@@ -199,6 +199,27 @@ fs::path trained_run(const std::string& name, const std::string& extra = "") {
   return out;
 }
 
+TEST(HostileInput, EvalEnvOptionsGoThroughTheInputLayer) {
+  const fs::path out = trained_run("env_option");
+  const std::string eval = "cpo-eval --run " + out.string() + " --episodes 1 --env-option ";
+  const Result bare = run(eval + "sutton_barto_reward");
+  EXPECT_EQ(bare.exit_code, 2);
+  EXPECT_NE(bare.err.find("--env-option sutton_barto_reward: expected KEY=VALUE"), std::string::npos) << bare.err;
+  const Result overflow = run(eval + "x=1e400");
+  EXPECT_EQ(overflow.exit_code, 2);
+  EXPECT_NE(overflow.err.find("--env-option x=1e400: /x: expected a number within the range of a double"),
+            std::string::npos)
+      << overflow.err;
+  const Result deep = run(eval + "'x=" + nested(50000) + "'");
+  EXPECT_EQ(deep.exit_code, 2);
+  EXPECT_NE(deep.err.find("nested at most " + std::to_string(cpo::kMaxJsonDepth) + " deep"), std::string::npos)
+      << deep.err.substr(0, 300);
+  const Result unknown = run(eval + "friction=1");
+  EXPECT_EQ(unknown.exit_code, 2) << unknown.err;
+  EXPECT_NE(unknown.err.find("friction"), std::string::npos) << unknown.err;
+  EXPECT_FALSE(fs::exists(out / "eval.json")) << "a refused evaluation writes nothing";
+}
+
 TEST(HostileInput, ACorruptCheckpointIsRefusedNamingTheFileAndWhat) {
   const fs::path out = trained_run("corrupt");
   const fs::path bin = out / "checkpoint.bin";
