@@ -1,6 +1,21 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# Suites that run a simulator against the wall clock (the serial and LCM hardware-in-the-loop
+# tests: cpo-robot-sim over ptys, cpo-deploy at 10 Hz with 20-60 ms link timeouts) run alone
+# (RUN_SERIAL): beside a CPU-bound test on a 2-core machine they miss deadlines that a robot's
+# own computer would not, and the run they drive stops being the one they check. Their label is
+# `<module>-realtime`, so `ctest -L deploy` and `ctest -L realtime` both select them.
+set(_cpo_realtime_suites SerialTarget DeploySerial DeployLcm RobotSimApp RobotSimWireLog)
+list(TRANSFORM _cpo_realtime_suites APPEND ".*" OUTPUT_VARIABLE _cpo_realtime_patterns)
+list(JOIN _cpo_realtime_patterns ":" _cpo_realtime_filter)
+function(cpo_discover_tests target label)
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 TEST_FILTER "-${_cpo_realtime_filter}"
+                       PROPERTIES LABELS ${label})
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 TEST_FILTER "${_cpo_realtime_filter}"
+                       PROPERTIES LABELS ${label}-realtime RUN_SERIAL TRUE)
+endfunction()
+
 # tests/<module>/*_test.cpp -> one executable test_<module>, linked against what it tests only,
 # so each module's tests build as soon as that module does.
 set(_cpo_test_modules core nn scm rl explain eval deploy)
@@ -10,7 +25,7 @@ foreach(module IN LISTS _cpo_test_modules)
     add_executable(test_${module} ${_sources})
     target_link_libraries(test_${module} PRIVATE cpo_${module} GTest::gtest GTest::gtest_main cpo_warnings)
     target_compile_definitions(test_${module} PRIVATE CPO_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
-    gtest_discover_tests(test_${module} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${module})
+    cpo_discover_tests(test_${module} ${module})
   endif()
 endforeach()
 
@@ -25,7 +40,7 @@ foreach(dir IN LISTS _env_dirs)
     target_link_libraries(test_env_${family} PRIVATE "$<LINK_LIBRARY:WHOLE_ARCHIVE,cpo_env_${family}>" cpo_explain
                           GTest::gtest GTest::gtest_main cpo_warnings)
     target_compile_definitions(test_env_${family} PRIVATE CPO_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
-    gtest_discover_tests(test_env_${family} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS env)
+    cpo_discover_tests(test_env_${family} env)
   endif()
 endforeach()
 
@@ -40,7 +55,7 @@ if(_sources)
   if(CPO_APPS)
     add_dependencies(test_e2e ${CPO_APPS})
   endif()
-  gtest_discover_tests(test_e2e DISCOVERY_TIMEOUT 60 PROPERTIES LABELS e2e)
+  cpo_discover_tests(test_e2e e2e)
 endif()
 
 # tests/bench/*.cpp -> bench_<name> (Google Benchmark; figures, not tests; not run by ctest).

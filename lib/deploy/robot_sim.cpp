@@ -190,6 +190,7 @@ RobotSim::RobotSim(const RobotSimOptions& options)
   if (options.unplug_lidar_after_s >= 0.0) check_range(options.unplug_lidar_after_s, 0.0, 1e7, "--unplug-lidar-after", "seconds");
   sim_.reset(condition, options.seed);
   pose_ = sim_.pose();
+  stats_.true_goal_distance_m = std::hypot(sim_.goal_x() - pose_.x, sim_.goal_y() - pose_.y);
   drop_status_ = options.drop_status;
   delay_s_ = options.delay_ms / 1000.0;
   if (!options.wire_log.empty()) {
@@ -258,7 +259,9 @@ json RobotSim::stats_json() const {
           {"bad_commands", s.bad_commands},
           {"steps", s.steps},
           {"collisions", s.collisions},
-          {"reached_goal", s.reached_goal}};
+          {"reached_goal", s.reached_goal},
+          {"true_goal_distance_m", s.true_goal_distance_m},
+          {"path_m", s.path_m}};
 }
 
 void RobotSim::log_event(double now, const json& fields) {
@@ -369,7 +372,10 @@ void RobotSim::step(double now) {
     stats_.reached_goal = true;
     log_event(now, {{"event", "goal"}});
   }
-  pose_ = sim_.pose();
+  const nav::Pose pose = sim_.pose();
+  stats_.path_m += std::hypot(pose.x - pose_.x, pose.y - pose_.y);
+  stats_.true_goal_distance_m = std::hypot(sim_.goal_x() - pose.x, sim_.goal_y() - pose.y);
+  pose_ = pose;
   publish_sensors(now);
   if (sim_.new_scan() && lidar_running_ && !lidar_unplugged_) {
     const lds01::Scan& scan = sim_.latest_scan();

@@ -72,6 +72,8 @@ struct RobotSimStats {
   std::uint64_t steps = 0;             ///< physics steps
   std::uint64_t collisions = 0;        ///< steps in collision
   bool reached_goal = false;
+  double true_goal_distance_m = 0.0;   ///< the base's true distance from the goal after the last step
+  double path_m = 0.0;                 ///< the true distance travelled
 };
 
 /// From a wire log's text: for each `unplug lidar` fault, the seconds from the last good sensor

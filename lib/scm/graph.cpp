@@ -84,7 +84,8 @@ bool d_separated_indexed(const IndexedGraph& g, const std::vector<int>& x, const
   std::vector<std::pair<int, bool>> stack;  // (node, entered from a child)
   for (const int node : x) stack.emplace_back(node, true);
   while (!stack.empty()) {
-    const auto [node, from_child] = stack.back();
+    const int node = stack.back().first;  // not a structured binding: Clang 14 (the fuzz build)
+    const bool from_child = stack.back().second;  // cannot capture one in the lambdas below
     stack.pop_back();
     const auto v = static_cast<std::size_t>(node);
     char& seen = visited[2 * v + (from_child ? 0 : 1)];

@@ -19,6 +19,9 @@ SerialTargetOptions options_for(RobotSim& sim) {
   SerialTargetOptions options;
   options.device = sim.opencr_path();
   options.lidar = sim.lidar_path();
+  // 60 ms, not the 20 ms default, as in the e2e pty tests: the simulator's thread shares the
+  // machine with the test itself, and a late status must not end the link.
+  options.master.status_timeout_s = 0.06;
   return options;
 }
 
@@ -82,7 +85,7 @@ TEST(SerialTarget, ConstantCommandsMoveTheOdometryTheRightWay) {
   EXPECT_GT(envs::navigation::wrap_angle(readings.odometry.theta - theta_before), 0.5);  // counter-clockwise
 
   const LinkStats stats = target.stats();
-  // On a loaded machine a status can miss the 20 ms timeout; each such one was retried.
+  // On a loaded machine a status can miss its timeout; each such one was retried.
   EXPECT_EQ(stats.retries, stats.timeouts);
   EXPECT_EQ(stats.bad_packets, 0U);
   EXPECT_GT(stats.bytes_in, 2520U * 4);
