@@ -291,11 +291,7 @@ Eigen::VectorXd CausalAdvantage::interventional(const Eigen::MatrixXd& scm_value
 int CausalAdvantage::noise_samples() const {
   // Between the action and R only the descendants of the action are simulated; when none of
   // them has noise, every draw gives the same value and one is exact.
-  const bool deterministic = std::all_of(downstream_.begin(), downstream_.end(), [&](const std::string& name) {
-    const auto found = scm_.mechanisms.find(name);
-    return found != scm_.mechanisms.end() && found->second.noise.type == scm::NoiseType::none;
-  });
-  return deterministic ? 1 : config_.k_samples;
+  return scm::noise_free(scm_, downstream_) ? 1 : config_.k_samples;
 }
 
 void CausalAdvantage::refit(const Eigen::MatrixXd& scm_values) {

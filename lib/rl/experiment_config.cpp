@@ -134,6 +134,10 @@ void declare_off_policy_sections(ConfigSchema& schema) {
                 "of the term, and an action dimension's actor gradient sums the critics of the terms it causes; none: "
                 "every critic reads everything (the ablation)");
   schema.string("/dac/scm", dac.scm, "the graph of the masks: ground_truth (the env's) or expert:FILE (an SCM spec)");
+  schema.integer("/dac/counterfactual_rows", dac.counterfactual_rows,
+                 "SCM counterfactual transitions per gradient step (0: off): stored states with a uniform random "
+                 "action, each term the reward the SCM predicts for it (abduction of the stored term; docs/dac.md)")
+      .in(0, 100000);
 }
 
 const ConfigSchema& ppo_experiment_schema() {
@@ -311,6 +315,9 @@ ExperimentConfig parse_experiment(const json& resolved, const std::string& file)
   read_td3(read, config.td3);
   config.dac.scm_masks = json_at_or<std::string>(resolved, "/dac/masks", "scm", file) == "scm";
   config.dac.scm = json_at_or<std::string>(resolved, "/dac/scm", config.dac.scm, file);
+  config.dac.counterfactual_rows = json_at_or<int>(resolved, "/dac/counterfactual_rows", 0, file);
+  if (config.dac.counterfactual_rows > 0 && config.algo != Algo::dac)
+    throw InputError(file, "/dac/counterfactual_rows", "0 with /algo = td3 (counterfactual transitions are DAC's, per reward term)");
   config.policy.actor = ActorKind::deterministic;
   config.policy.exploration_noise = config.td3.exploration_noise;
   check_off_policy(config, resolved, file);

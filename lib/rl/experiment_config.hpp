@@ -73,6 +73,9 @@ struct Td3Config {
 struct DacConfig {
   bool scm_masks = true;          ///< /dac/masks = scm (false: none, every critic reads everything)
   std::string scm = "ground_truth";  ///< the graph the masks come from: ground_truth | expert:FILE
+  /// SCM counterfactual transitions added to each gradient step's critic batch (0: off, the
+  /// default; docs/dac.md "SCM counterfactual transitions").
+  int counterfactual_rows = 0;
 };
 
 struct EvalConfig {

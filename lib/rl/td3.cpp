@@ -1,15 +1,20 @@
 #include "rl/td3.hpp"
 
+#include <Eigen/QR>
+
 #include <algorithm>
 #include <chrono>
 #include <functional>
 #include <cmath>
+#include <optional>
 #include <set>
 
 #include "core/error.hpp"
+#include "core/json.hpp"
 #include "nn/fused_mlp.hpp"
 #include "scm/graph.hpp"
 #include "scm/scm.hpp"
+#include "scm/simulate.hpp"
 
 namespace cpo::rl {
 
@@ -79,7 +84,8 @@ json critic_inputs_to_json(const std::vector<CriticInputs>& inputs, const EnvSpe
   return out;
 }
 
-void ReplayBuffer::allocate(Eigen::Index capacity_, Eigen::Index obs_size, Eigen::Index action_size, Eigen::Index terms) {
+void ReplayBuffer::allocate(Eigen::Index capacity_, Eigen::Index obs_size, Eigen::Index action_size, Eigen::Index terms,
+                            Eigen::Index context_size) {
   capacity = capacity_;
   size = next = 0;
   obs.setZero(capacity, obs_size);
@@ -87,19 +93,184 @@ void ReplayBuffer::allocate(Eigen::Index capacity_, Eigen::Index obs_size, Eigen
   actions.setZero(capacity, action_size);
   rewards.setZero(capacity, terms);
   terminated.setZero(capacity, 1);
+  context.setZero(capacity, context_size);
 }
 
 void ReplayBuffer::add(const Eigen::Ref<const Eigen::RowVectorXd>& obs_row,
                        const Eigen::Ref<const Eigen::RowVectorXd>& next_obs_row,
                        const Eigen::Ref<const Eigen::RowVectorXd>& action, const Eigen::Ref<const Eigen::RowVectorXd>& reward,
-                       bool terminal) {
+                       bool terminal, const Eigen::Ref<const Eigen::RowVectorXd>& context_row) {
   obs.row(next) = obs_row;
   next_obs.row(next) = next_obs_row;
   actions.row(next) = action;
   rewards.row(next) = reward;
   terminated(next, 0) = terminal ? 1.0 : 0.0;
+  if (context.cols() > 0) context.row(next) = context_row;
   next = (next + 1) % capacity;
   size = std::min(size + 1, capacity);
+}
+
+CounterfactualTransitions::CounterfactualTransitions(const EnvSpec& spec, const Env& env, scm::Scm model,
+                                                     std::uint64_t seed, const std::string& file)
+    : spec_(spec), scm_(std::make_unique<scm::Scm>(std::move(model))), rng_(Rng::stream(seed, 0xcf7a)) {
+  const std::string pointer = "/dac/counterfactual_rows";
+  const scm::Scm& graph = *scm_;
+  for (const Feature& dimension : spec.action) {
+    action_names_.push_back(dimension.scm_variable.empty() ? dimension.name : dimension.scm_variable);
+    if (scm::variable_index(graph, action_names_.back()) < 0)
+      throw InputError(file, pointer, "0 for an SCM without the action variable '" + action_names_.back() + "'");
+  }
+  const std::set<std::string> downstream =
+      scm::descendants(graph, std::set<std::string>(action_names_.begin(), action_names_.end()));
+  // The context: every variable the action does not cause, read from the env's scm_values() by
+  // name (the env's ground-truth SCM names its columns).
+  const std::optional<json> truth = env.ground_truth_scm();
+  if (!truth) throw InputError(file, pointer, "0 for env '" + spec.name + "', which reports no SCM values");
+  const json& columns = truth->at("variables");
+  for (const scm::Variable& variable : graph.variables) {
+    if (downstream.contains(variable.name)) continue;
+    int column = -1;
+    for (std::size_t c = 0; c < columns.size(); ++c)
+      if (columns[c].at("name").get<std::string>() == variable.name) column = static_cast<int>(c);
+    if (column < 0)
+      throw InputError(file, pointer, "0 for an SCM whose context variable '" + variable.name + "' env '" + spec.name +
+                                          "' does not report");
+    context_columns_.push_back(column);
+    context_names_.push_back(variable.name);
+  }
+  const std::vector<std::string> reward_variables = scm::variables_with_role(graph, scm::VariableRole::reward);
+  std::size_t widest = 0;
+  bool any_caused = false;
+  for (const RewardTerm& term : spec.reward_term_list()) {
+    const std::vector<std::string>& named = term.scm_variables.empty() ? reward_variables : term.scm_variables;
+    std::vector<Eigen::Index> own;
+    const bool caused = std::any_of(named.begin(), named.end(), [&](const std::string& node) { return downstream.contains(node); });
+    if (caused) {
+      for (const std::string& node : named) {
+        if (scm::variable_index(graph, node) < 0)
+          throw InputError(file, pointer, "0 for an SCM without the variable '" + node + "' (reward term '" + term.name + "')");
+        const auto found = std::find(nodes_.begin(), nodes_.end(), node);
+        own.push_back(static_cast<Eigen::Index>(found - nodes_.begin()));
+        if (found == nodes_.end()) nodes_.push_back(node);
+      }
+    }
+    any_caused = any_caused || caused;
+    widest = std::max(widest, own.size());
+    term_nodes_.push_back(std::move(own));
+  }
+  if (!any_caused)
+    throw InputError(file, pointer, "0 for an SCM in which no action causes a reward term of env '" + spec.name + "'");
+  std::vector<std::string> simulated;
+  for (const std::string& name : downstream)
+    if (std::find(action_names_.begin(), action_names_.end(), name) == action_names_.end()) simulated.push_back(name);
+  noise_samples_ = scm::noise_free(graph, simulated) ? 1 : 8;
+  beta_.setZero(static_cast<Eigen::Index>(term_nodes_.size()), 1 + static_cast<Eigen::Index>(widest));
+  r2_.setConstant(static_cast<Eigen::Index>(term_nodes_.size()), std::nan(""));
+}
+
+CounterfactualTransitions::~CounterfactualTransitions() = default;
+
+Eigen::RowVectorXd CounterfactualTransitions::context(const Eigen::Ref<const Eigen::RowVectorXd>& scm_values) const {
+  Eigen::RowVectorXd row(context_size());
+  for (std::size_t c = 0; c < context_columns_.size(); ++c) row(static_cast<Eigen::Index>(c)) = scm_values(context_columns_[c]);
+  return row;
+}
+
+Matrix CounterfactualTransitions::predict(const Matrix& context, const Matrix& actions) {
+  scm::Table table;
+  table.columns = context_names_;
+  table.values = context;
+  const Matrix executed = clip_actions(spec_, actions);
+  std::vector<scm::Intervention> interventions;
+  for (std::size_t j = 0; j < action_names_.size(); ++j)
+    interventions.push_back({action_names_[j], scm::InterventionKind::hard, executed.col(static_cast<Eigen::Index>(j))});
+  return scm::expected_outcomes(*scm_, table, interventions, nodes_, noise_samples_, rng_);
+}
+
+void CounterfactualTransitions::fit(const ReplayBuffer& replay, Rng& rng) {
+  const Eigen::Index rows = std::min<Eigen::Index>(replay.size, 4096);
+  Matrix context(rows, replay.context.cols()), actions(rows, replay.actions.cols()), rewards(rows, replay.rewards.cols());
+  for (Eigen::Index b = 0; b < rows; ++b) {
+    const auto k = static_cast<Eigen::Index>(rng.below(static_cast<std::uint64_t>(replay.size)));
+    context.row(b) = replay.context.row(k);
+    actions.row(b) = replay.actions.row(k);
+    rewards.row(b) = replay.rewards.row(k);
+  }
+  const Matrix predicted = predict(context, actions);
+  for (std::size_t t = 0; t < term_nodes_.size(); ++t) {
+    const auto k = static_cast<Eigen::Index>(t);
+    const std::vector<Eigen::Index>& own = term_nodes_[t];
+    if (own.empty()) continue;
+    Matrix design(rows, 1 + static_cast<Eigen::Index>(own.size()));
+    design.col(0).setOnes();
+    for (std::size_t m = 0; m < own.size(); ++m) design.col(1 + static_cast<Eigen::Index>(m)) = predicted.col(own[m]);
+    const Eigen::VectorXd y = rewards.col(k);
+    const Eigen::VectorXd beta = design.colPivHouseholderQr().solve(y);
+    beta_.row(k).head(beta.size()) = beta.transpose();
+    const double total = (y.array() - y.mean()).square().sum();
+    const double residual = (y - design * beta).squaredNorm();
+    r2_(k) = total > 0.0 ? 1.0 - residual / total : 0.0;
+  }
+  fitted_ = true;
+}
+
+void CounterfactualTransitions::augment(ReplayBatch& batch, Eigen::Index rows, Rng& rng) {
+  const Eigen::Index factual = batch.obs.rows();
+  const Eigen::Index extra = std::min(rows, factual);
+  Matrix context(2 * extra, batch.context.cols()), actions(2 * extra, batch.actions.cols());
+  for (Eigen::Index b = 0; b < extra; ++b) {
+    context.row(b) = context.row(extra + b) = batch.context.row(b);
+    actions.row(b) = batch.actions.row(b);
+    for (Eigen::Index j = 0; j < actions.cols(); ++j) {
+      const Feature& dimension = spec_.action[static_cast<std::size_t>(j)];
+      actions(extra + b, j) = rng.uniform(dimension.low, dimension.high);
+    }
+  }
+  const Matrix predicted = predict(context, actions);
+  const auto grow = [&](Matrix& m) {
+    m.conservativeResize(factual + extra, m.cols());
+    m.bottomRows(extra) = m.topRows(extra);
+  };
+  for (Matrix* m : {&batch.obs, &batch.next_obs, &batch.actions, &batch.rewards, &batch.terminated,
+                    &batch.smoothing_noise, &batch.context})
+    grow(*m);
+  batch.actions.bottomRows(extra) = actions.bottomRows(extra);
+  for (std::size_t t = 0; t < term_nodes_.size(); ++t) {
+    const std::vector<Eigen::Index>& own = term_nodes_[t];
+    for (std::size_t m = 0; m < own.size(); ++m) {
+      const double beta = beta_(static_cast<Eigen::Index>(t), 1 + static_cast<Eigen::Index>(m));
+      batch.rewards.col(static_cast<Eigen::Index>(t)).tail(extra) +=
+          beta * (predicted.col(own[m]).tail(extra) - predicted.col(own[m]).head(extra));
+    }
+  }
+}
+
+json CounterfactualTransitions::state() const {
+  json beta = json::array(), r2 = json::array();
+  for (Eigen::Index k = 0; k < beta_.rows(); ++k) {
+    json row = json::array();
+    for (Eigen::Index c = 0; c < beta_.cols(); ++c) row.push_back(beta_(k, c));
+    beta.push_back(row);
+    r2.push_back(std::isfinite(r2_(k)) ? json(r2_(k)) : json());
+  }
+  return {{"fitted", fitted_}, {"beta", beta}, {"r2", r2}, {"rng", rng_to_json(rng_)}};
+}
+
+void CounterfactualTransitions::restore(const json& state, const std::string& source) {
+  const std::string at = "/trainer/counterfactual";
+  fitted_ = json_at<bool>(state, "/fitted", source);
+  const json& beta = state.at("beta");
+  if (!beta.is_array() || static_cast<Eigen::Index>(beta.size()) != beta_.rows())
+    throw InputError(source, at + "/beta", "one row per reward term (" + std::to_string(beta_.rows()) + ")");
+  for (Eigen::Index k = 0; k < beta_.rows(); ++k) {
+    const json& row = beta[static_cast<std::size_t>(k)];
+    if (!row.is_array() || static_cast<Eigen::Index>(row.size()) != beta_.cols())
+      throw InputError(source, at + "/beta/" + std::to_string(k), std::to_string(beta_.cols()) + " numbers");
+    for (Eigen::Index c = 0; c < beta_.cols(); ++c) beta_(k, c) = row[static_cast<std::size_t>(c)].get<double>();
+    const json& r2 = state.at("r2").at(static_cast<std::size_t>(k));
+    r2_(k) = r2.is_null() ? std::nan("") : r2.get<double>();
+  }
+  rng_ = rng_from_json(state, "/rng", source);
 }
 
 void Td3Networks::soft_update(double tau) {
@@ -372,8 +543,12 @@ Td3Trainer::Td3Trainer(const ExperimentConfig& config, ThreadPool* pool)
   }
   // A ring larger than the run never wraps: hold only what the run can fill (the same results).
   const std::int64_t run_steps = config.train.total_steps + config.train.num_envs;
+  if (config.dac.counterfactual_rows > 0) {
+    counterfactual_ = std::make_unique<CounterfactualTransitions>(spec, envs_.env(0), dac_scm(config, envs_.env(0)),
+                                                                  config.train.seed, config.file);
+  }
   replay_.allocate(std::min(config.td3.buffer_size, run_steps), obs_size, spec.action_size(),
-                   static_cast<Eigen::Index>(inputs_.size()));
+                   static_cast<Eigen::Index>(inputs_.size()), counterfactual_ ? counterfactual_->context_size() : 0);
   obs_ = obs_scaler_.normalize(envs_.reset());
 }
 
@@ -404,7 +579,12 @@ void Td3Trainer::collect(std::vector<EpisodeRecord>& finished) {
     const Eigen::RowVectorXd rewards =
         summed ? Eigen::RowVectorXd::Constant(1, step_.rewards(i)) : Eigen::RowVectorXd(step_.reward_terms.row(i));
     const Matrix& next = ended ? final_obs : next_obs_;
-    replay_.add(obs_.row(i), next.row(i), actions_.row(i), rewards, step_.terminated[env]);
+    if (counterfactual_) {
+      replay_.add(obs_.row(i), next.row(i), actions_.row(i), rewards, step_.terminated[env],
+                  counterfactual_->context(step_.scm_values.row(i)));
+    } else {
+      replay_.add(obs_.row(i), next.row(i), actions_.row(i), rewards, step_.terminated[env]);
+    }
   }
   obs_ = next_obs_;
   global_step_ += n;
@@ -418,8 +598,10 @@ void Td3Trainer::sample(ReplayBatch& batch) {
   batch.actions.resize(rows, replay_.actions.cols());
   batch.rewards.resize(rows, replay_.rewards.cols());
   batch.terminated.resize(rows, 1);
+  batch.context.resize(rows, replay_.context.cols());
   for (Eigen::Index b = 0; b < rows; ++b) {
     const auto k = static_cast<Eigen::Index>(sample_rng_.below(static_cast<std::uint64_t>(replay_.size)));
+    batch.context.row(b) = replay_.context.row(k);
     batch.obs.row(b) = replay_.obs.row(k);
     batch.next_obs.row(b) = replay_.next_obs.row(k);
     batch.actions.row(b) = replay_.actions.row(k);
@@ -447,6 +629,10 @@ MetricsRow Td3Trainer::iterate() {
     collect(finished);
     if (global_step_ <= config_.td3.learning_starts) continue;
     sample(batch_);
+    if (counterfactual_) {
+      if (!counterfactual_->fitted()) counterfactual_->fit(replay_, sample_rng_);
+      counterfactual_->augment(batch_, config_.dac.counterfactual_rows, sample_rng_);
+    }
     ++updates_;
     Td3Losses losses;
     try {
@@ -479,6 +665,10 @@ MetricsRow Td3Trainer::iterate() {
                          {"losses/actor_loss", mean(sum.actor_loss, actor_steps)}});
   if (config_.algo == Algo::dac) {
     for (std::size_t k = 0; k < inputs_.size(); ++k) row.emplace_back("dac/q1/" + inputs_[k].term, mean(sum.term_q1[k], critic_steps));
+  }
+  if (counterfactual_) {  // how well the SCM's nodes, mapped by β, predict each term (NaN: not caused, or not yet fit)
+    for (std::size_t k = 0; k < inputs_.size(); ++k)
+      row.emplace_back("dac/counterfactual_r2/" + inputs_[k].term, counterfactual_->fit_r2()(static_cast<Eigen::Index>(k)));
   }
   row.emplace_back("charts/gradient_steps", static_cast<double>(critic_steps));
   row.emplace_back("charts/sps", static_cast<double>(global_step_ - steps_at_start_) / seconds_);

@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "core/rng.hpp"
 #include "nn/layers.hpp"
 #include "nn/optim.hpp"
 #include "rl/normalize.hpp"
@@ -76,18 +77,70 @@ struct ReplayBuffer {
   Matrix actions;         ///< capacity x action_size, as executed (clipped)
   Matrix rewards;         ///< capacity x terms
   Matrix terminated;      ///< capacity x 1: 1 where the step ended the MDP (no bootstrap)
+  Matrix context;         ///< capacity x C: the SCM context of each state (C = 0 unless DAC's
+                          ///< counterfactual transitions need it)
 
-  void allocate(Eigen::Index capacity, Eigen::Index obs_size, Eigen::Index action_size, Eigen::Index terms);
-  /// Writes one transition at `next` (overwriting the oldest once full).
+  void allocate(Eigen::Index capacity, Eigen::Index obs_size, Eigen::Index action_size, Eigen::Index terms,
+                Eigen::Index context_size = 0);
+  /// Writes one transition at `next` (overwriting the oldest once full); `context` has C entries.
   void add(const Eigen::Ref<const Eigen::RowVectorXd>& obs, const Eigen::Ref<const Eigen::RowVectorXd>& next_obs,
            const Eigen::Ref<const Eigen::RowVectorXd>& action, const Eigen::Ref<const Eigen::RowVectorXd>& rewards,
-           bool terminated);
+           bool terminated, const Eigen::Ref<const Eigen::RowVectorXd>& context = Eigen::RowVectorXd());
 };
 
 /// A sampled batch (B rows) and its target-smoothing noise (B x action, already clipped, in
 /// half-ranges).
 struct ReplayBatch {
-  Matrix obs, next_obs, actions, rewards, terminated, smoothing_noise;
+  Matrix obs, next_obs, actions, rewards, terminated, smoothing_noise, context;
+};
+
+/// DAC's SCM counterfactual transitions (/dac/counterfactual_rows = R > 0; docs/dac.md). For the
+/// first R rows of a sampled batch, a transition with an alternative action a' (uniform in the
+/// bounds) is appended: the same state, next state and end flag, and per reward term k
+///   r'_k = r_k + Σ_m β_km (E[n_km | do(A = a'), C = c] − E[n_km | do(A = a), C = c])
+/// where n_km are the term's SCM nodes (RewardTerm::scm_variables, or the reward variables), C
+/// the SCM's non-descendants of the action at the stored state, and β_k the least-squares map
+/// (with an intercept) from the nodes' predictions at the executed actions to the observed term,
+/// fit once on up to 4,096 stored transitions when learning starts: abduction of the term's
+/// residual, then prediction under do(a'). A term whose nodes no action causes keeps r_k. The SCM
+/// models no next state, so the bootstrap stays at the stored s'.
+class CounterfactualTransitions {
+ public:
+  /// InputError(file, "/dac/counterfactual_rows", ...) when the env reports no scm_values for the
+  /// SCM's context variables, or no action reaches a term.
+  CounterfactualTransitions(const EnvSpec& spec, const Env& env, scm::Scm scm, std::uint64_t seed, const std::string& file);
+  ~CounterfactualTransitions();
+
+  /// C: the context columns kept per stored state.
+  Eigen::Index context_size() const { return static_cast<Eigen::Index>(context_columns_.size()); }
+  /// The context of one state from its env's scm_values() row.
+  Eigen::RowVectorXd context(const Eigen::Ref<const Eigen::RowVectorXd>& scm_values) const;
+  /// E[n | do(A = actions), C = context] for every term node: rows x nodes (terms' nodes in order).
+  Matrix predict(const Matrix& context, const Matrix& actions);
+  /// Fits β on up to 4,096 transitions of `replay`, drawn with `rng`.
+  void fit(const ReplayBuffer& replay, Rng& rng);
+  bool fitted() const { return fitted_; }
+  /// R² of each term's fit (NaN for a term no action causes).
+  const Eigen::VectorXd& fit_r2() const { return r2_; }
+  /// Appends min(rows, batch rows) counterfactual transitions to `batch` (needs its context), the
+  /// alternative actions drawn with `rng`.
+  void augment(ReplayBatch& batch, Eigen::Index rows, Rng& rng);
+
+  /// β (terms x (1 + nodes)), R² and the SCM noise stream, for checkpoints.
+  json state() const;
+  void restore(const json& state, const std::string& source);
+
+ private:
+  EnvSpec spec_;
+  std::unique_ptr<scm::Scm> scm_;
+  std::vector<int> context_columns_;          ///< into the env's scm_values()
+  std::vector<std::string> context_names_, action_names_, nodes_;
+  std::vector<std::vector<Eigen::Index>> term_nodes_;  ///< per term, its columns of nodes_ (empty: not caused)
+  int noise_samples_ = 1;
+  Rng rng_;                                   ///< the SCM's noise (never the trainer's streams)
+  Matrix beta_;                               ///< terms x (1 + max nodes): intercept, then per node
+  Eigen::VectorXd r2_;
+  bool fitted_ = false;
 };
 
 /// The networks TD3 trains, their targets and optimizers.
@@ -142,6 +195,7 @@ class Td3Trainer final : public Trainer {
   Td3Networks& networks() { return nets_; }
   const std::vector<CriticInputs>& critic_inputs() const { return inputs_; }
   const ReplayBuffer& replay() const { return replay_; }
+  const CounterfactualTransitions* counterfactual() const { return counterfactual_.get(); }
   const ObservationNormalizer& obs_scaler() const { return obs_scaler_; }
   std::int64_t gradient_steps() const { return updates_; }
 
@@ -163,6 +217,7 @@ class Td3Trainer final : public Trainer {
   std::unique_ptr<Td3Learner> learner_;
   ObservationNormalizer obs_scaler_;  ///< fixed bounds scaling (/td3/scale_obs), else disabled
   ReplayBuffer replay_;
+  std::unique_ptr<CounterfactualTransitions> counterfactual_;  ///< /dac/counterfactual_rows > 0
   Rng action_rng_, sample_rng_;
   Matrix obs_;  ///< N x obs, scaled: what the actor acts on next
   std::int64_t global_step_ = 0;

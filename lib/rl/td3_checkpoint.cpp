@@ -18,7 +18,7 @@ std::vector<nn::Parameter*> all_parameters(const Td3Networks& nets) {
   return all;
 }
 
-constexpr const char* kReplayTensors[] = {"obs", "next_obs", "actions", "rewards", "terminated"};
+constexpr const char* kReplayTensors[] = {"obs", "next_obs", "actions", "rewards", "terminated", "context"};
 
 /// The replay matrix `name` (const or not, like `replay`).
 template <class Buffer>
@@ -27,6 +27,7 @@ auto& replay_matrix(Buffer& replay, std::string_view name) {
   if (name == "next_obs") return replay.next_obs;
   if (name == "actions") return replay.actions;
   if (name == "rewards") return replay.rewards;
+  if (name == "context") return replay.context;
   return replay.terminated;
 }
 }  // namespace
@@ -42,6 +43,7 @@ nn::TensorArchive Td3Trainer::checkpoint() const {
   archive.tensors["rollout/next_obs"] = obs_;
   // The ring's filled rows only (all of them once it has wrapped).
   for (const char* name : kReplayTensors) {
+    if (replay_matrix(replay_, name).cols() == 0) continue;  // no context without counterfactuals
     archive.tensors[std::string("replay/") + name] = replay_matrix(replay_, name).topRows(replay_.size);
   }
   archive.meta["trainer"] = {{"format_version", kCheckpointFormatVersion},
@@ -55,6 +57,7 @@ nn::TensorArchive Td3Trainer::checkpoint() const {
                                {"obs_norm_count", obs_scaler_.stats.count},
                                {"replay_size", replay_.size},
                                {"replay_next", replay_.next}};
+  if (counterfactual_) archive.meta["trainer"]["counterfactual"] = counterfactual_->state();
   store_env_states(envs_, archive);
   archive.meta["header"] = checkpoint_header();
   return archive;
@@ -100,12 +103,18 @@ void Td3Trainer::restore(const nn::TensorArchive& archive, const std::string& so
   }
   for (const char* name : kReplayTensors) {
     Matrix& destination = replay_matrix(replay_, name);
+    if (destination.cols() == 0) continue;
     destination.topRows(size) =
         nn::require_tensor(archive, std::string("replay/") + name, size, destination.cols(), source);
   }
   replay_.size = size;
   replay_.next = next;
 
+  if (counterfactual_) {
+    if (!meta.contains("trainer") || !meta["trainer"].contains("counterfactual"))
+      throw InputError(source, "/trainer/counterfactual", "the state of DAC's counterfactual transitions (/dac/counterfactual_rows > 0)");
+    counterfactual_->restore(meta["trainer"]["counterfactual"], source);
+  }
   restore_env_states(archive, envs_, source);
   action_rng_ = rng_from_json(meta, "/trainer/rng_action", source);
   sample_rng_ = rng_from_json(meta, "/trainer/rng_sample", source);

@@ -178,8 +178,16 @@ Scm do_intervention(const Scm& scm, const std::vector<Intervention>& interventio
 
 Eigen::VectorXd expected_outcome(const Scm& scm, const Table& context, const std::vector<Intervention>& interventions,
                                  const std::string& outcome, int noise_samples, Rng& rng) {
-  const int outcome_index = variable_index(scm, outcome);
-  if (outcome_index < 0) throw std::invalid_argument("unknown outcome variable '" + outcome + "'");
+  return expected_outcomes(scm, context, interventions, {outcome}, noise_samples, rng).col(0);
+}
+
+Eigen::MatrixXd expected_outcomes(const Scm& scm, const Table& context, const std::vector<Intervention>& interventions,
+                                  const std::vector<std::string>& outcomes, int noise_samples, Rng& rng) {
+  std::vector<int> outcome_index;
+  for (const std::string& outcome : outcomes) {
+    outcome_index.push_back(variable_index(scm, outcome));
+    if (outcome_index.back() < 0) throw std::invalid_argument("unknown outcome variable '" + outcome + "'");
+  }
   if (noise_samples < 1) throw std::invalid_argument("expected_outcome needs noise_samples >= 1");
   const Eigen::Index rows = context.values.rows();
   const Eigen::Index k = noise_samples;
@@ -193,8 +201,19 @@ Eigen::VectorXd expected_outcome(const Scm& scm, const Table& context, const std
     batch.push_back({intervention.variable, intervention.kind,
                      intervention.values.size() == 1 ? intervention.values : intervention.values.replicate(k, 1)});
   const Table draws = simulate(scm, rows * k, batch, rng);
-  const Eigen::Map<const Eigen::MatrixXd> per_row(draws.values.col(outcome_index).data(), rows, k);
-  return per_row.rowwise().mean();
+  Eigen::MatrixXd means(rows, static_cast<Eigen::Index>(outcomes.size()));
+  for (std::size_t o = 0; o < outcomes.size(); ++o) {
+    const Eigen::Map<const Eigen::MatrixXd> per_row(draws.values.col(outcome_index[o]).data(), rows, k);
+    means.col(static_cast<Eigen::Index>(o)) = per_row.rowwise().mean();
+  }
+  return means;
+}
+
+bool noise_free(const Scm& scm, const std::vector<std::string>& variables) {
+  return std::all_of(variables.begin(), variables.end(), [&](const std::string& name) {
+    const auto found = scm.mechanisms.find(name);
+    return found != scm.mechanisms.end() && found->second.noise.type == NoiseType::none;
+  });
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -51,6 +51,14 @@ Scm do_intervention(const Scm& scm, const std::vector<Intervention>& interventio
 Eigen::VectorXd expected_outcome(const Scm& scm, const Table& context,
                                  const std::vector<Intervention>& interventions, const std::string& outcome,
                                  int noise_samples, Rng& rng);
+/// The same for several outcomes from one simulation: context.rows() x outcomes.size(), column o
+/// the expectation of outcomes[o].
+Eigen::MatrixXd expected_outcomes(const Scm& scm, const Table& context,
+                                  const std::vector<Intervention>& interventions,
+                                  const std::vector<std::string>& outcomes, int noise_samples, Rng& rng);
+/// Whether every one of `variables` has a mechanism without noise (then, given its parents, one
+/// draw of an expectation over the noise is exact).
+bool noise_free(const Scm& scm, const std::vector<std::string>& variables);
 
 /// One full assignment from a partial one: the `known` variables keep their values and every
 /// other variable, in topological order, takes its mechanism's value at its parents with the

@@ -5,8 +5,10 @@
 #include <map>
 #include <set>
 
+#include "../../rl/metrics_rows.hpp"
 #include "../../rl/td3_checks.hpp"
 #include "episodes.hpp"
+#include "nn/archive.hpp"
 #include "rl/td3.hpp"
 #include "scm/scm.hpp"
 
@@ -137,6 +139,111 @@ TEST(DrivingDac, TrainsWithOneTwinCriticPerTermOnItsMaskedInputs) {
   const rl::ReplayBuffer& replay = trainer.replay();
   EXPECT_LE(replay.rewards.col(1).maxCoeff(), 0.0);
   EXPECT_LE(replay.obs.cwiseAbs().maxCoeff(), 1.5);
+}
+
+
+nlohmann::json counterfactual_user(int total_steps) {
+  return {{"algo", "dac"},
+          {"env", {{"name", "driving"}}},
+          {"train", {{"total_steps", total_steps}, {"num_envs", 2}, {"seed", 4}}},
+          {"td3", {{"learning_starts", 200}, {"batch_size", 16}, {"steps_per_iteration", 200},
+                   {"buffer_size", 1000}, {"scale_obs", true}}},
+          {"dac", {{"counterfactual_rows", 8}}},
+          {"policy", {{"hidden", {8}}, {"activation", "relu"}}}};
+}
+
+Eigen::Index term_index(const rl::EnvSpec& spec, const std::string& name) {
+  for (std::size_t k = 0; k < spec.reward_terms.size(); ++k)
+    if (spec.reward_terms[k].name == name) return static_cast<Eigen::Index>(k);
+  ADD_FAILURE() << "no reward term " << name;
+  return 0;
+}
+
+rl::ExperimentConfig parse_dac(const nlohmann::json& user) {
+  return rl::parse_experiment(rl::ppo_experiment_schema().resolve(user, "dac.json"), "dac.json");
+}
+
+TEST(DrivingDacCounterfactuals, AbductionGivesEachTermItsRewardUnderTheAlternativeAction) {
+  rl::Td3Trainer trainer(parse_dac(counterfactual_user(400)), nullptr);
+  trainer.iterate();  // 200 random-action steps: the fit's data
+  DrivingEnv env;
+  rl::CounterfactualTransitions counterfactual(env.spec(), env, scm::load_scm(*env.ground_truth_scm(), "driving"), 9,
+                                               "dac.json");
+  ASSERT_EQ(trainer.replay().context.cols(), counterfactual.context_size());
+  Rng rng(5);
+  counterfactual.fit(trainer.replay(), rng);
+  ASSERT_TRUE(counterfactual.fitted());
+  const Eigen::VectorXd& r2 = counterfactual.fit_r2();
+  // The efforts are exactly linear in their nodes (−dt·w·a² against a²); lane error no action causes.
+  EXPECT_NEAR(r2(term_index(env.spec(), "accel_effort")), 1.0, 1e-9);
+  EXPECT_NEAR(r2(term_index(env.spec(), "steer_effort")), 1.0, 1e-9);
+  EXPECT_TRUE(std::isnan(r2(term_index(env.spec(), "lane_error"))));
+  std::printf("[ figure ] R² of the SCM's node for progress %.3f, collision %.3f (200 random-action steps)\n",
+              r2(term_index(env.spec(), "progress")), r2(term_index(env.spec(), "collision")));
+
+  rl::ReplayBatch batch;
+  trainer.sample(batch);
+  const rl::ReplayBatch factual = batch;
+  counterfactual.augment(batch, 8, rng);
+  ASSERT_EQ(batch.obs.rows(), 24);
+  const auto extra = [](const rl::Matrix& m) { return rl::Matrix(m.bottomRows(8)); };
+  const auto source = [](const rl::Matrix& m) { return rl::Matrix(m.topRows(8)); };
+  EXPECT_EQ(extra(batch.obs), source(factual.obs));
+  EXPECT_EQ(extra(batch.next_obs), source(factual.next_obs));
+  EXPECT_EQ(extra(batch.terminated), source(factual.terminated));
+  EXPECT_EQ(extra(batch.context), source(factual.context));
+  const Eigen::Index accel = 1, lane = term_index(env.spec(), "lane_error");
+  const Eigen::Index accel_term = term_index(env.spec(), "accel_effort");
+  ASSERT_EQ(env.spec().action[static_cast<std::size_t>(accel)].name, "accel");
+  for (Eigen::Index b = 0; b < 8; ++b) {
+    const double a = factual.actions(b, accel), alternative = batch.actions(16 + b, accel);
+    EXPECT_NE(alternative, a);
+    EXPECT_EQ(batch.rewards(16 + b, lane), factual.rewards(b, lane)) << "a term no action causes keeps its reward";
+    // The effort under do(accel = a') is −dt·w·a'², the stored one −dt·w·a²: the same w.
+    if (std::abs(a) > 0.05) {
+      EXPECT_NEAR(batch.rewards(16 + b, accel_term) / (alternative * alternative), factual.rewards(b, accel_term) / (a * a),
+                  1e-9);
+    }
+  }
+  EXPECT_EQ(batch.rewards.topRows(16), factual.rewards) << "the sampled rows are left as they were";
+}
+
+TEST(DrivingDacCounterfactuals, ResumeFromACheckpointEndsBitIdentically) {
+  const rl::ExperimentConfig config = parse_dac(counterfactual_user(800));
+  rl::Td3Trainer uninterrupted(config, nullptr);
+  MetricsRow expected;
+  while (!uninterrupted.finished()) expected = rl::testing::without_timing(uninterrupted.iterate());
+  ASSERT_TRUE(uninterrupted.counterfactual()->fitted());
+  rl::Td3Trainer first_half(config, nullptr);
+  for (int i = 0; i < 2; ++i) first_half.iterate();  // past learning_starts: the fit is made
+  const nn::TensorArchive saved = nn::decode_archive(nn::encode_archive(first_half.checkpoint()), "checkpoint.bin");
+  rl::Td3Trainer resumed(config, nullptr);
+  resumed.restore(saved, "checkpoint.bin");
+  MetricsRow actual;
+  while (!resumed.finished()) actual = rl::testing::without_timing(resumed.iterate());
+  rl::testing::expect_same_rows(expected, actual);
+  const rl::Td3Networks &a = uninterrupted.networks(), &b = resumed.networks();
+  EXPECT_EQ(rl::testing::values(a.actor_parameters, a.critic_parameters),
+            rl::testing::values(b.actor_parameters, b.critic_parameters));
+  EXPECT_EQ(uninterrupted.replay().context, resumed.replay().context);
+  // And the counterfactual rows change the run (against the same config without them).
+  nlohmann::json off = counterfactual_user(800);
+  off["dac"]["counterfactual_rows"] = 0;
+  rl::Td3Trainer plain(parse_dac(off), nullptr);
+  while (!plain.finished()) plain.iterate();
+  EXPECT_NE(rl::testing::values(plain.networks().critic_parameters), rl::testing::values(a.critic_parameters));
+  EXPECT_EQ(plain.replay().context.cols(), 0);
+}
+
+TEST(DrivingDacCounterfactuals, AreRefusedForTd3) {
+  nlohmann::json td3 = counterfactual_user(400);
+  td3["algo"] = "td3";
+  try {
+    parse_dac(td3);
+    FAIL() << "counterfactual rows were accepted for td3";
+  } catch (const InputError& error) {
+    EXPECT_EQ(error.location(), "/dac/counterfactual_rows");
+  }
 }
 
 }  // namespace
