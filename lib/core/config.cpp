@@ -516,18 +516,27 @@ json load_config(const std::filesystem::path& path, const ConfigSchema& schema,
   if (!document.is_object()) return schema.resolve(document, file);  // throws: names the root
   for (const std::string& argument : overrides) {
     auto [pointer, value] = parse_override(argument, schema);
-    // The file may hold a non-object where the override needs to descend (e.g. "ppo": 5).
-    std::string level;
-    for (const std::string& component : pointer_components(pointer)) {
-      const json::json_pointer level_pointer(level);
-      if (document.contains(level_pointer) && !document.at(level_pointer).is_object()) {
-        throw_expected(file, level, "an object (so that --set " + argument + " can apply)", document.at(level_pointer));
-      }
-      level += "/" + component;
-    }
-    document[json::json_pointer(pointer)] = std::move(value);
+    apply_override(document, pointer, std::move(value), file, argument);
   }
   return schema.resolve(document, file);
+}
+
+void apply_override(json& document, const std::string& pointer, json value, const std::string& file,
+                    std::string_view argument) {
+  // The file may hold a non-object where the override needs to descend (e.g. "ppo": 5); a level
+  // it lacks is made an object here, since json_pointer's operator[] would make a numeric
+  // component an array index and allocate that many elements.
+  json* level = &document;
+  std::string at;
+  for (const std::string& component : pointer_components(pointer)) {
+    if (level->is_null()) *level = json::object();
+    if (!level->is_object()) {
+      throw_expected(file, at, "an object (so that --set " + std::string(argument) + " can apply)", *level);
+    }
+    at += "/" + component;
+    level = &(*level)[unescape_component(component)];
+  }
+  *level = std::move(value);
 }
 
 }  // namespace cpo

@@ -151,6 +151,13 @@ json check_config_value(const ConfigKey& key, const json& value, const std::stri
 /// number beyond double range, nesting too deep, a duplicate key).
 std::pair<std::string, json> parse_override(std::string_view argument, const ConfigSchema& schema);
 
+/// Writes `value` at `pointer` (from parse_override) into `document`, creating the objects on the
+/// way: every component is an object key, never an array index (`/env/options/5` makes the key
+/// "5", not an array of six elements; `/env/options/9007199254740` no 72 PB one). InputError(file,
+/// level, ...) naming `--set argument` when the document holds a non-object on the path.
+void apply_override(json& document, const std::string& pointer, json value, const std::string& file,
+                    std::string_view argument);
+
 /// The VALUE of a command-line KEY=VALUE (--set, cpo-eval --env-option): JSON read through the
 /// input layer's limits (depth, number range, duplicate keys), else the text itself as a bare
 /// word (always the text when `as_text`); InputError(source, pointer, ...) for JSON it refuses or

@@ -232,6 +232,13 @@ TEST(ConfigLoad, OverrideThroughANonObjectInTheFileNamesTheFile) {
   EXPECT_EQ(error.location(), "/ppo");
 }
 
+TEST(ConfigLoad, NumericOverrideComponentsAreObjectKeysNeverArrayIndices) {
+  // Found by fuzz_config: json_pointer's operator[] makes a missing level an array when the next
+  // component is a number, so "/env/options/90071992592540=1" allocated 90 trillion elements.
+  const json config = load_config("", test_schema(), {"/env/name=x", "/env/options/90071992592540=1", "/env/options/a~1b=2"});
+  EXPECT_EQ(config["env"]["options"], (json{{"90071992592540", 1}, {"a/b", 2}}));
+}
+
 TEST(ConfigLoad, NoFileMeansDefaultsAndRequiredKeysStillApply) {
   const InputError error = input_error_of([] { load_config("", test_schema()); });
   EXPECT_EQ(error.location(), "/env/name");

@@ -15,14 +15,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       text.remove_prefix(text.find('\n') + 1);
     }
     cpo::json document = cpo::parse_json(text, "fuzz.json");
-    for (auto& [pointer, value] : overrides) {
-      if (document.is_object()) {
-        try {
-          document[cpo::json::json_pointer(pointer)] = value;
-        } catch (const cpo::json::exception&) {
-          return;  // load_config refuses this case before it gets here (a non-object on the path)
-        }
-      }
+    if (document.is_object()) {  // as load_config (which resolves a non-object root at once)
+      for (auto& [pointer, value] : overrides) cpo::apply_override(document, pointer, std::move(value), "fuzz.json", pointer);
     }
     const cpo::json resolved = schema.resolve(document, "fuzz.json");
     const cpo::rl::ExperimentConfig config = cpo::rl::parse_experiment(resolved, "fuzz.json");
