@@ -459,6 +459,12 @@ std::pair<std::string, json> parse_override(std::string_view argument, const Con
   const std::string pointer(argument.substr(0, equals));
   const std::string text(argument.substr(equals + 1));
   check_json_pointer(pointer, source);
+  // The document the override makes must obey the input layer's depth limit too; refusing the
+  // pointer here also keeps a 4,000-component one from building that deep a document first.
+  if (const auto depth = static_cast<std::size_t>(std::count(pointer.begin(), pointer.end(), '/')); depth > kMaxJsonDepth) {
+    throw InputError(source, "", "a pointer at most " + std::to_string(kMaxJsonDepth) + " levels deep (it has " +
+                                     std::to_string(depth) + ")");
+  }
   const ConfigKey* key = schema.find(pointer);
   if (key == nullptr && schema.enclosing_object(pointer) == nullptr) {
     // Name the first component that leads nowhere, with the keys allowed at its level.

@@ -237,6 +237,12 @@ TEST(ConfigLoad, NumericOverrideComponentsAreObjectKeysNeverArrayIndices) {
   // component is a number, so "/env/options/90071992592540=1" allocated 90 trillion elements.
   const json config = load_config("", test_schema(), {"/env/name=x", "/env/options/90071992592540=1", "/env/options/a~1b=2"});
   EXPECT_EQ(config["env"]["options"], (json{{"90071992592540", 1}, {"a/b", 2}}));
+  // A pointer deeper than the input layer's depth limit is refused before it builds anything.
+  std::string deep = "/env/options";
+  for (int i = 0; i < 4000; ++i) deep += "/x";
+  const InputError error = input_error_of([&] { load_config("", test_schema(), {"/env/name=x", deep + "=1"}); });
+  EXPECT_NE(error.expected().find("at most 128 levels deep (it has 4002)"), std::string::npos) << error.expected();
+  EXPECT_EQ(error.file().substr(0, 6), "--set ");
 }
 
 TEST(ConfigLoad, NoFileMeansDefaultsAndRequiredKeysStillApply) {
